@@ -1,0 +1,122 @@
+#pragma once
+/// @file eso.hpp
+/// @brief Extended state observer, eq. (12) of the paper in the corrected form of NOTES.md
+/// (erratum 3; the printed form is unstable for positive gains).
+///
+/// @f[ z_1' = (a x_2 + u - z_2)/b - \beta_1 (z_1 - x_2), \qquad z_2' = b \beta_2 (z_1 - x_2) @f]
+/// z1 -> x2, z2 = F_hat -> F, with beta1 = 2p, beta2 = p^2 so that the error poles are the
+/// roots of s^2 + beta1 s + beta2 = (s + p)^2 and F_hat/F = p^2/(s + p)^2.
+///
+/// Discretisation: the observer is linear, z' = A z + B_v x2 + B_u u with
+/// A = [[-beta1, -1/b], [b beta2, 0]] (double eigenvalue -p), so it is discretised exactly for
+/// the voltage held over each sample (ZOH) and the velocity linear between samples (FOH):
+/// Phi = exp(A dt) = e^{-p dt} (I + (A + p I) dt), with the input matrices from
+/// M = int_0^dt e^{A s} ds and Q = int_0^dt s e^{A s} ds (closed forms, computed once in double).
+/// Discrete error poles are exp(-p dt) (double). Requires p dt <= 1.
+
+#include <Eigen/Core>
+
+#include "model.hpp"
+#include "sample.hpp"
+
+namespace servo_uio {
+
+template <typename Scalar>
+class Eso {
+ public:
+  using Matrix2 = Eigen::Matrix<Scalar, 2, 2>;
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+
+  struct Params {
+    Scalar a{Scalar(-123)};   ///< viscous coefficient of the model [N s/m]
+    Scalar b{Scalar(0.69)};   ///< mass of the model [kg]
+    Scalar p{Scalar(1000)};   ///< observer pole (double) [rad/s]
+    Scalar dt{Scalar(1e-5)};  ///< sample time [s]
+  };
+
+  static Status validate(const Params& prm) noexcept {
+    const Status m = validate_model(prm.a, prm.b, prm.dt);
+    if (!m) return m;
+    if (!is_positive(prm.p)) return Status::invalid("p", "finite and > 0");
+    if (prm.p * prm.dt > Scalar(1)) return Status::invalid("dt", "<= 1/p (the observer must span at least one sample)");
+    return Status::success();
+  }
+
+  explicit Eso(const Params& prm = Params{}) noexcept { set_params(prm); }
+
+  Status set_params(const Params& prm) noexcept {
+    const Status s = validate(prm);
+    if (!s) return s;
+    params_ = prm;
+    const double a = static_cast<double>(prm.a);
+    const double b = static_cast<double>(prm.b);
+    const double p = static_cast<double>(prm.p);
+    const double dt = static_cast<double>(prm.dt);
+    const double beta1 = 2.0 * p;
+    const double beta2 = p * p;
+    // N = A + p I is nilpotent (N^2 = 0), so exp(A s) = e^{-p s} (I + N s), M = g0 I + g1 N,
+    // Q = g1 I + g2 N with g_m = int_0^dt s^m e^{-p s} ds.
+    const double n11 = p - beta1, n12 = -1.0 / b, n21 = b * beta2, n22 = p;
+    const double e = std::exp(-p * dt);
+    const double g0 = moment(0, p, dt), g1 = moment(1, p, dt), g2 = moment(2, p, dt);
+    const double phi[2][2] = {{e * (1.0 + n11 * dt), e * n12 * dt}, {e * n21 * dt, e * (1.0 + n22 * dt)}};
+    const double m[2][2] = {{g0 + g1 * n11, g1 * n12}, {g1 * n21, g0 + g1 * n22}};
+    const double q[2][2] = {{g1 + g2 * n11, g2 * n12}, {g2 * n21, g1 + g2 * n22}};
+    const double bv[2] = {a / b + beta1, -b * beta2};  // velocity column of B
+    const double bu[2] = {1.0 / b, 0.0};               // voltage column of B
+    for (int i = 0; i < 2; ++i) {
+      for (int j = 0; j < 2; ++j) transition_(i, j) = static_cast<Scalar>(phi[i][j]);
+      const double qv = (q[i][0] * bv[0] + q[i][1] * bv[1]) / dt;
+      const double mv = m[i][0] * bv[0] + m[i][1] * bv[1];
+      velocity_previous_(i) = static_cast<Scalar>(qv);
+      velocity_current_(i) = static_cast<Scalar>(mv - qv);
+      voltage_(i) = static_cast<Scalar>(m[i][0] * bu[0] + m[i][1] * bu[1]);
+    }
+    reset();
+    return s;
+  }
+
+  void reset() noexcept {
+    state_.setZero();
+    previous_velocity_ = Scalar(0);
+  }
+
+  Scalar step(const Sample<Scalar>& s) noexcept {
+    state_ = transition_ * state_ + velocity_previous_ * previous_velocity_ + velocity_current_ * s.velocity +
+             voltage_ * s.voltage;
+    previous_velocity_ = s.velocity;
+    return state_(1);
+  }
+
+  Scalar estimate() const noexcept { return state_(1); }
+  /// z1, the observer's estimate of the velocity x2.
+  Scalar velocity_estimate() const noexcept { return state_(0); }
+  /// The discrete transition matrix Phi = exp(A dt) (eigenvalues exp(-p dt)).
+  const Matrix2& transition() const noexcept { return transition_; }
+  const Params& params() const noexcept { return params_; }
+
+ private:
+  // g_m = int_0^dt s^m e^{-p s} ds = dt^{m+1} sum_j (-p dt)^j / (j! (m + j + 1)); p dt <= 1, so
+  // 24 terms reach double precision without the cancellation of the closed forms.
+  static double moment(int m, double p, double dt) noexcept {
+    const double x = p * dt;
+    double term = 1.0, sum = 0.0;
+    for (int j = 0; j < 24; ++j) {
+      sum += term / static_cast<double>(m + j + 1);
+      term *= -x / static_cast<double>(j + 1);
+    }
+    double scale = dt;
+    for (int i = 0; i < m; ++i) scale *= dt;
+    return scale * sum;
+  }
+
+  Params params_{};
+  Matrix2 transition_{Matrix2::Zero()};
+  Vector2 velocity_previous_{Vector2::Zero()};
+  Vector2 velocity_current_{Vector2::Zero()};
+  Vector2 voltage_{Vector2::Zero()};
+  Vector2 state_{Vector2::Zero()};
+  Scalar previous_velocity_{0};
+};
+
+}  // namespace servo_uio

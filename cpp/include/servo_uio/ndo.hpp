@@ -1,0 +1,77 @@
+#pragma once
+/// @file ndo.hpp
+/// @brief Nonlinear disturbance observer, eq. (14) of the paper.
+///
+/// @f[ z' = -L z + L (a x_2 + u + L b x_2), \qquad \hat F = z - L b x_2 @f]
+/// Error dynamics (15): e_F' = -L e_F + F', i.e. F_hat = F/(s/L + 1): with L = 1/k the
+/// response is the UIO's.
+///
+/// Discretisation: exact, pole exp(-L dt), for the voltage held over each sample (ZOH) and the
+/// velocity linear between samples (FOH), as the UIO. Requires L dt <= 1.
+
+#include "first_order_filter.hpp"
+#include "model.hpp"
+#include "sample.hpp"
+
+namespace servo_uio {
+
+template <typename Scalar>
+class Ndo {
+ public:
+  struct Params {
+    Scalar a{Scalar(-123)};   ///< viscous coefficient of the model [N s/m]
+    Scalar b{Scalar(0.69)};   ///< mass of the model [kg]
+    Scalar L{Scalar(1000)};   ///< observer gain [1/s]
+    Scalar dt{Scalar(1e-5)};  ///< sample time [s]
+  };
+
+  static Status validate(const Params& p) noexcept {
+    const Status m = validate_model(p.a, p.b, p.dt);
+    if (!m) return m;
+    if (!is_positive(p.L)) return Status::invalid("L", "finite and > 0");
+    if (p.L * p.dt > Scalar(1)) return Status::invalid("dt", "<= 1/L (the observer must span at least one sample)");
+    return Status::success();
+  }
+
+  explicit Ndo(const Params& p = Params{}) noexcept { set_params(p); }
+
+  Status set_params(const Params& p) noexcept {
+    const Status s = validate(p);
+    if (!s) return s;
+    params_ = p;
+    filter_.set_parameters(p.dt, Scalar(1) / p.L);
+    lb_ = p.L * p.b;
+    gain_ = p.a + lb_;
+    reset();
+    return s;
+  }
+
+  void reset() noexcept {
+    filter_.reset();
+    previous_velocity_ = Scalar(0);
+    estimate_ = Scalar(0);
+  }
+
+  Scalar step(const Sample<Scalar>& s) noexcept {
+    // z filters (a + L b) x2 (a ramp between samples) plus u (held).
+    const Scalar z = filter_.update(gain_ * previous_velocity_, gain_ * s.velocity, s.voltage);
+    previous_velocity_ = s.velocity;
+    estimate_ = z - lb_ * s.velocity;
+    return estimate_;
+  }
+
+  Scalar estimate() const noexcept { return estimate_; }
+  /// The auxiliary variable z = F_hat + L b x2.
+  Scalar auxiliary() const noexcept { return filter_.output(); }
+  const Params& params() const noexcept { return params_; }
+
+ private:
+  Params params_{};
+  FirstOrderFilter<Scalar> filter_{};
+  Scalar lb_{0};
+  Scalar gain_{0};
+  Scalar previous_velocity_{0};
+  Scalar estimate_{0};
+};
+
+}  // namespace servo_uio

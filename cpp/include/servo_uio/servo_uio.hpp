@@ -1,0 +1,15 @@
+#pragma once
+/// @file servo_uio.hpp
+/// @brief Everything: plant, disturbances, the four estimators, the controller, the closed loop.
+#include "closed_loop.hpp"
+#include "controller.hpp"
+#include "disturbance.hpp"
+#include "encoder.hpp"
+#include "eso.hpp"
+#include "ndo.hpp"
+#include "plant.hpp"
+#include "reference.hpp"
+#include "sample.hpp"
+#include "smo.hpp"
+#include "status.hpp"
+#include "uio.hpp"

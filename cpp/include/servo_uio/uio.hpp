@@ -1,0 +1,82 @@
+#pragma once
+/// @file uio.hpp
+/// @brief Unknown input observer, eq. (3) and (5) of the paper.
+///
+/// Filters (3): k x2f' + x2f = x2, k uf' + uf = u, both from zero; estimate (5):
+/// @f[ \hat F = a x_{2f} + u_f - b (x_2 - x_{2f}) / k @f]
+/// which equals F/(k s + 1) (proof of Theorem 1), so
+/// |F - F_hat| <= sqrt(e0^2 exp(-t/k) + k^2 hbar^2) with hbar = sup |F'|.
+///
+/// Discretisation: both filters exact, pole exp(-dt/k): the voltage filter for the voltage held
+/// over each sample (ZOH), the velocity filter for a velocity linear between samples (FOH), so
+/// the discrete estimate follows F/(ks+1) with an O(dt^2) error. Requires dt <= k.
+
+#include "first_order_filter.hpp"
+#include "model.hpp"
+#include "sample.hpp"
+
+namespace servo_uio {
+
+template <typename Scalar>
+class Uio {
+ public:
+  struct Params {
+    Scalar a{Scalar(-123)};   ///< viscous coefficient of the model [N s/m]
+    Scalar b{Scalar(0.69)};   ///< mass of the model [kg]
+    Scalar k{Scalar(1e-3)};   ///< filter constant [s]
+    Scalar dt{Scalar(1e-5)};  ///< sample time [s]
+  };
+
+  static Status validate(const Params& p) noexcept {
+    const Status m = validate_model(p.a, p.b, p.dt);
+    if (!m) return m;
+    if (!is_positive(p.k)) return Status::invalid("k", "finite and > 0");
+    if (p.dt > p.k) return Status::invalid("dt", "<= k (the filter must span at least one sample)");
+    return Status::success();
+  }
+
+  explicit Uio(const Params& p = Params{}) noexcept { set_params(p); }
+
+  /// Validates and stores `p`; on failure the observer keeps its old parameters.
+  Status set_params(const Params& p) noexcept {
+    const Status s = validate(p);
+    if (!s) return s;
+    params_ = p;
+    velocity_filter_.set_parameters(p.dt, p.k);
+    voltage_filter_.set_parameters(p.dt, p.k);
+    b_over_k_ = p.b / p.k;
+    reset();
+    return s;
+  }
+
+  void reset() noexcept {
+    velocity_filter_.reset();
+    voltage_filter_.reset();
+    previous_velocity_ = Scalar(0);
+    estimate_ = Scalar(0);
+  }
+
+  /// Advances the filters over the interval ending at this sample and returns F_hat(t_n).
+  Scalar step(const Sample<Scalar>& s) noexcept {
+    const Scalar x2f = velocity_filter_.update_ramp(previous_velocity_, s.velocity);
+    const Scalar uf = voltage_filter_.update_held(s.voltage);
+    previous_velocity_ = s.velocity;
+    estimate_ = params_.a * x2f + uf - b_over_k_ * (s.velocity - x2f);
+    return estimate_;
+  }
+
+  Scalar estimate() const noexcept { return estimate_; }
+  Scalar filtered_velocity() const noexcept { return velocity_filter_.output(); }
+  Scalar filtered_voltage() const noexcept { return voltage_filter_.output(); }
+  const Params& params() const noexcept { return params_; }
+
+ private:
+  Params params_{};
+  FirstOrderFilter<Scalar> velocity_filter_{};
+  FirstOrderFilter<Scalar> voltage_filter_{};
+  Scalar b_over_k_{0};
+  Scalar previous_velocity_{0};
+  Scalar estimate_{0};
+};
+
+}  // namespace servo_uio

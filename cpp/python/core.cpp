@@ -1,0 +1,300 @@
+// pybind11 bindings of the servo_uio headers (double precision): the `servo_cli._core` module.
+// Per-step classes mirror C++; `run` methods loop in C++ over numpy arrays with the GIL released
+// and carry the state over between calls (so long logs are processed in chunks).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstdint>
+#include <string>
+
+#include <servo_uio/servo_uio.hpp>
+
+namespace py = pybind11;
+using namespace servo_uio;
+using Scalar = double;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+namespace {
+
+[[noreturn]] void raise_invalid(const Status& s) {
+  throw py::value_error(std::string("invalid parameter '") + s.parameter + "': must be " + s.requirement);
+}
+
+void check(const Status& s) {
+  if (!s) raise_invalid(s);
+}
+
+// Runs `est` over equally long position/velocity/voltage arrays, returning F_hat per sample.
+template <typename Estimator>
+py::array_t<double> run_estimator(Estimator& est, const Array& position, const Array& velocity, const Array& voltage) {
+  if (position.ndim() != 1 || velocity.ndim() != 1 || voltage.ndim() != 1)
+    throw py::value_error("position, velocity and voltage must be 1-D arrays");
+  const py::ssize_t n = position.shape(0);
+  if (velocity.shape(0) != n || voltage.shape(0) != n)
+    throw py::value_error("position, velocity and voltage must have the same length");
+  py::array_t<double> out(n);
+  const double* x = position.data();
+  const double* v = velocity.data();
+  const double* u = voltage.data();
+  double* f = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    for (py::ssize_t i = 0; i < n; ++i) f[i] = est.step(Sample<double>{x[i], v[i], u[i]});
+  }
+  return out;
+}
+
+template <typename Estimator, typename Cls>
+void bind_common(Cls& cls) {
+  cls.def("reset", &Estimator::reset, "Resets the state to zero (parameters are kept).")
+      .def(
+          "step",
+          [](Estimator& e, double position, double velocity, double voltage) {
+            return e.step(Sample<double>{position, velocity, voltage});
+          },
+          py::arg("position"), py::arg("velocity"), py::arg("voltage"),
+          R"pbdoc(Advances one sample and returns F_hat(t_n).
+
+`voltage` is the voltage held over the interval that ends at this sample (u_{n-1}).)pbdoc")
+      .def("run", &run_estimator<Estimator>, py::arg("position"), py::arg("velocity"), py::arg("voltage"),
+           R"pbdoc(Runs the estimator over arrays (one sample each), in C++ with the GIL released.
+
+The state carries over between calls, so a long log can be processed in chunks.
+Returns F_hat per sample.)pbdoc")
+      .def_property_readonly("estimate", &Estimator::estimate, "The last F_hat.");
+}
+
+py::dict records_to_dict(ClosedLoop<double>& loop, std::int64_t n) {
+  if (n < 0) throw py::value_error("n must be >= 0");
+  const char* names[] = {"time", "position", "velocity", "force", "friction", "ripple", "load",
+                         "reference_position", "reference_velocity", "reference_acceleration",
+                         "measured_position", "measured_velocity", "uio", "eso", "ndo", "smo",
+                         "tracking_error", "sliding_variable", "feedback", "compensation", "damping",
+                         "feedforward", "command", "voltage"};
+  constexpr int kColumns = static_cast<int>(sizeof(names) / sizeof(names[0]));
+  py::array_t<double> columns[kColumns];
+  double* ptr[kColumns];
+  for (int c = 0; c < kColumns; ++c) {
+    columns[c] = py::array_t<double>(n);
+    ptr[c] = columns[c].mutable_data();
+  }
+  py::array_t<std::int64_t> index(n), counts(n);
+  std::int64_t* idx = index.mutable_data();
+  std::int64_t* cnt = counts.mutable_data();
+  {
+    py::gil_scoped_release release;
+    std::int64_t i = 0;
+    loop.run(n, [&](const ClosedLoopRecord<double>& r) noexcept {
+      const double v[kColumns] = {r.time, r.state.position, r.state.velocity, r.force.total, r.force.friction,
+                                  r.force.ripple, r.force.load, r.reference.position, r.reference.velocity,
+                                  r.reference.acceleration, r.measured.position, r.measured.velocity, r.uio,
+                                  r.eso, r.ndo, r.smo, r.control.tracking_error, r.control.sliding_variable,
+                                  r.control.feedback, r.control.compensation, r.control.damping,
+                                  r.control.feedforward, r.control.command, r.voltage};
+      for (int c = 0; c < kColumns; ++c) ptr[c][i] = v[c];
+      idx[i] = r.index;
+      cnt[i] = r.measured.counts;
+      ++i;
+    });
+  }
+  py::dict out;
+  out["index"] = index;
+  out["encoder_counts"] = counts;
+  for (int c = 0; c < kColumns; ++c) out[names[c]] = columns[c];
+  return out;
+}
+
+// Flat view of ClosedLoop::Params: one named property per parameter.
+using LoopParams = ClosedLoop<double>::Params;
+#define SERVO_PARAM(cls, name, member, doc)                                                    \
+  cls.def_property(                                                                            \
+      name, [](const LoopParams& p) { return p.member; },                                      \
+      [](LoopParams& p, decltype(LoopParams{}.member) v) { p.member = v; }, doc)
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "servo_uio C++ core (double precision): plant, estimators, controller, closed loop.";
+#ifdef VERSION_INFO
+  m.attr("__version__") = VERSION_INFO;
+#else
+  m.attr("__version__") = "dev";
+#endif
+
+  py::class_<Uio<double>> uio(m, "Uio", R"pbdoc(Unknown input observer, eq. (3)+(5).
+
+F_hat = a x2f + u_f - b (x2 - x2f)/k with x2f, u_f the 1/(ks+1)-filtered velocity and voltage,
+so F_hat = F/(ks+1). Exact ZOH discretisation, pole exp(-dt/k); requires dt <= k.)pbdoc");
+  uio.def(py::init([](double a, double b, double k, double dt) {
+            Uio<double>::Params p{a, b, k, dt};
+            check(Uio<double>::validate(p));
+            return Uio<double>(p);
+          }),
+          py::arg("a"), py::arg("b"), py::arg("k"), py::arg("dt"))
+      .def_property_readonly("a", [](const Uio<double>& e) { return e.params().a; })
+      .def_property_readonly("b", [](const Uio<double>& e) { return e.params().b; })
+      .def_property_readonly("k", [](const Uio<double>& e) { return e.params().k; })
+      .def_property_readonly("dt", [](const Uio<double>& e) { return e.params().dt; })
+      .def_property_readonly("filtered_velocity", &Uio<double>::filtered_velocity)
+      .def_property_readonly("filtered_voltage", &Uio<double>::filtered_voltage);
+  bind_common<Uio<double>>(uio);
+
+  py::class_<Eso<double>> eso(m, "Eso", R"pbdoc(Extended state observer, eq. (12) corrected (NOTES erratum 3).
+
+z1' = (a x2 + u - z2)/b - 2p (z1 - x2), z2' = b p^2 (z1 - x2); F_hat = z2 = p^2/(s+p)^2 F.
+Exact ZOH discretisation; requires p dt <= 1.)pbdoc");
+  eso.def(py::init([](double a, double b, double p, double dt) {
+            Eso<double>::Params q{a, b, p, dt};
+            check(Eso<double>::validate(q));
+            return Eso<double>(q);
+          }),
+          py::arg("a"), py::arg("b"), py::arg("p"), py::arg("dt"))
+      .def_property_readonly("a", [](const Eso<double>& e) { return e.params().a; })
+      .def_property_readonly("b", [](const Eso<double>& e) { return e.params().b; })
+      .def_property_readonly("p", [](const Eso<double>& e) { return e.params().p; })
+      .def_property_readonly("dt", [](const Eso<double>& e) { return e.params().dt; })
+      .def_property_readonly("velocity_estimate", &Eso<double>::velocity_estimate)
+      .def_property_readonly("transition", [](const Eso<double>& e) {
+        py::array_t<double> t({2, 2});
+        auto r = t.mutable_unchecked<2>();
+        for (int i = 0; i < 2; ++i)
+          for (int j = 0; j < 2; ++j) r(i, j) = e.transition()(i, j);
+        return t;
+      });
+  bind_common<Eso<double>>(eso);
+
+  py::class_<Ndo<double>> ndo(m, "Ndo", R"pbdoc(Nonlinear disturbance observer, eq. (14).
+
+z' = -L z + L (a x2 + u + L b x2), F_hat = z - L b x2 = F/(s/L + 1).
+Exact ZOH discretisation; requires L dt <= 1.)pbdoc");
+  ndo.def(py::init([](double a, double b, double L, double dt) {
+            Ndo<double>::Params q{a, b, L, dt};
+            check(Ndo<double>::validate(q));
+            return Ndo<double>(q);
+          }),
+          py::arg("a"), py::arg("b"), py::arg("L"), py::arg("dt"))
+      .def_property_readonly("a", [](const Ndo<double>& e) { return e.params().a; })
+      .def_property_readonly("b", [](const Ndo<double>& e) { return e.params().b; })
+      .def_property_readonly("L", [](const Ndo<double>& e) { return e.params().L; })
+      .def_property_readonly("dt", [](const Ndo<double>& e) { return e.params().dt; });
+  bind_common<Ndo<double>>(ndo);
+
+  py::class_<Smo<double>> smo(m, "Smo", R"pbdoc(Sliding-mode observer, eq. (16)+(18) corrected (NOTES erratum 4).
+
+b x2h' = a x2 + u + sigma sign(x2 - x2h), F_hat = 1/(ks+1) [-sigma sign(x2 - x2h)].
+Sampled sliding mode (sign held over each sample); requires sigma > 0, dt <= k.)pbdoc");
+  smo.def(py::init([](double a, double b, double sigma, double k, double dt) {
+            Smo<double>::Params q{a, b, sigma, k, dt};
+            check(Smo<double>::validate(q));
+            return Smo<double>(q);
+          }),
+          py::arg("a"), py::arg("b"), py::arg("sigma"), py::arg("k"), py::arg("dt"))
+      .def_property_readonly("a", [](const Smo<double>& e) { return e.params().a; })
+      .def_property_readonly("b", [](const Smo<double>& e) { return e.params().b; })
+      .def_property_readonly("sigma", [](const Smo<double>& e) { return e.params().sigma; })
+      .def_property_readonly("k", [](const Smo<double>& e) { return e.params().k; })
+      .def_property_readonly("dt", [](const Smo<double>& e) { return e.params().dt; })
+      .def_property_readonly("velocity_estimate", &Smo<double>::velocity_estimate);
+  bind_common<Smo<double>>(smo);
+
+  py::class_<ControlTerms<double>>(m, "ControlTerms", "The terms of the control law (22).")
+      .def_readonly("tracking_error", &ControlTerms<double>::tracking_error)
+      .def_readonly("sliding_variable", &ControlTerms<double>::sliding_variable)
+      .def_readonly("feedback", &ControlTerms<double>::feedback)
+      .def_readonly("compensation", &ControlTerms<double>::compensation)
+      .def_readonly("damping", &ControlTerms<double>::damping)
+      .def_readonly("feedforward", &ControlTerms<double>::feedforward)
+      .def_readonly("command", &ControlTerms<double>::command);
+
+  py::class_<TrackingController<double>>(m, "TrackingController", R"pbdoc(Tracking controller (22), errata 1-2.
+
+u = -k1 p + F_hat - a x2 - b (k2 e' - x1d''), p = e' + k2 e, e = x1 - x1d.)pbdoc")
+      .def(py::init([](double a, double b, double k1, double k2) {
+             TrackingController<double>::Params q{a, b, k1, k2};
+             check(TrackingController<double>::validate(q));
+             return TrackingController<double>(q);
+           }),
+           py::arg("a"), py::arg("b"), py::arg("k1"), py::arg("k2"))
+      .def(
+          "step",
+          [](const TrackingController<double>& c, double position, double velocity, double reference_position,
+             double reference_velocity, double reference_acceleration, double force_estimate) {
+            return c.step(position, velocity,
+                          ReferencePoint<double>{reference_position, reference_velocity, reference_acceleration},
+                          force_estimate);
+          },
+          py::arg("position"), py::arg("velocity"), py::arg("reference_position"), py::arg("reference_velocity"),
+          py::arg("reference_acceleration"), py::arg("force_estimate"));
+
+  py::class_<LoopParams> params(m, "ClosedLoopParams",
+                                "All parameters of the closed loop; defaults are NOTES.md's (paper-fig1).");
+  params.def(py::init<>());
+  SERVO_PARAM(params, "a", plant.a, "viscous coefficient a [N s/m]");
+  SERVO_PARAM(params, "b", plant.b, "mass b [kg]");
+  SERVO_PARAM(params, "dt", plant.dt, "control and estimator sample time [s]");
+  SERVO_PARAM(params, "substeps", plant.substeps, "RK4 steps of the plant per sample");
+  SERVO_PARAM(params, "friction_static", plant.disturbance.friction.static_level, "f_s [N]");
+  SERVO_PARAM(params, "friction_coulomb", plant.disturbance.friction.coulomb_level, "f_c [N]");
+  SERVO_PARAM(params, "stribeck_velocity", plant.disturbance.friction.stribeck_velocity, "x_s [m/s]");
+  SERVO_PARAM(params, "friction_viscous", plant.disturbance.friction.viscous, "B [N s/m]");
+  SERVO_PARAM(params, "ripple_amplitude", plant.disturbance.ripple.amplitude, "A_r [N]");
+  SERVO_PARAM(params, "ripple_omega", plant.disturbance.ripple.spatial_frequency, "omega = 2 pi/P [rad/m]");
+  SERVO_PARAM(params, "ripple_phase", plant.disturbance.ripple.phase, "phi [rad]");
+  SERVO_PARAM(params, "load_amplitude", plant.disturbance.load.amplitude, "[N]");
+  SERVO_PARAM(params, "load_frequency", plant.disturbance.load.frequency, "[Hz]");
+  SERVO_PARAM(params, "load_phase", plant.disturbance.load.phase, "[rad]");
+  SERVO_PARAM(params, "reference_amplitude", reference.amplitude, "[m]");
+  SERVO_PARAM(params, "reference_frequency", reference.frequency, "[Hz]");
+  SERVO_PARAM(params, "k1", k1, "feedback gain [V s/m]");
+  SERVO_PARAM(params, "k2", k2, "error-surface gain [1/s]");
+  SERVO_PARAM(params, "k", k, "UIO filter constant [s]");
+  SERVO_PARAM(params, "p", p, "ESO pole [rad/s]");
+  SERVO_PARAM(params, "L", L, "NDO gain [1/s]");
+  SERVO_PARAM(params, "sigma", sigma, "SMO switching gain [N]");
+  SERVO_PARAM(params, "smo_k", smo_k, "SMO output filter constant [s]");
+  SERVO_PARAM(params, "encoder_resolution", encoder_resolution, "[m/count], 0 = ideal");
+  SERVO_PARAM(params, "voltage_limit", voltage_limit, "|u| limit [V], inf = none");
+  SERVO_PARAM(params, "initial_position", initial.position, "x1(0) [m]");
+  SERVO_PARAM(params, "initial_velocity", initial.velocity, "x2(0) [m/s]");
+  params.def_property(
+      "measurement",
+      [](const LoopParams& p) { return std::string(p.measurement == Measurement::encoder ? "encoder" : "ideal"); },
+      [](LoopParams& p, const std::string& v) {
+        if (v == "ideal") p.measurement = Measurement::ideal;
+        else if (v == "encoder") p.measurement = Measurement::encoder;
+        else throw py::value_error("invalid parameter 'measurement': must be 'ideal' or 'encoder'");
+      },
+      "'ideal' (true x1, x2) or 'encoder' (quantised position, backward-difference velocity)");
+  params.def_property(
+      "estimator",
+      [](const LoopParams& p) {
+        const char* names[] = {"none", "uio", "eso", "ndo", "smo"};
+        return std::string(names[static_cast<int>(p.compensation)]);
+      },
+      [](LoopParams& p, const std::string& v) {
+        if (v == "none") p.compensation = EstimatorKind::none;
+        else if (v == "uio") p.compensation = EstimatorKind::uio;
+        else if (v == "eso") p.compensation = EstimatorKind::eso;
+        else if (v == "ndo") p.compensation = EstimatorKind::ndo;
+        else if (v == "smo") p.compensation = EstimatorKind::smo;
+        else throw py::value_error("invalid parameter 'estimator': must be one of none, uio, eso, ndo, smo");
+      },
+      "the estimate the controller compensates with: none, uio, eso, ndo or smo");
+  params.def("validate", [](const LoopParams& p) { check(ClosedLoop<double>::validate(p)); },
+             "Raises ValueError naming the first invalid parameter.");
+
+  py::class_<ClosedLoop<double>>(m, "ClosedLoop", R"pbdoc(The closed loop of the paper's study.
+
+Plant (1) under controller (22), the four estimators running side by side on the measured
+signals, one of them (or none) compensating. `run(n)` advances n samples in C++ (GIL released)
+and returns a dict of numpy arrays; the state carries over between calls.)pbdoc")
+      .def(py::init([](const LoopParams& p) {
+             check(ClosedLoop<double>::validate(p));
+             return ClosedLoop<double>(p);
+           }),
+           py::arg("params"))
+      .def("reset", &ClosedLoop<double>::reset)
+      .def("run", &records_to_dict, py::arg("n"), "Advances n samples; returns a dict of arrays.")
+      .def_property_readonly("params", &ClosedLoop<double>::params);
+}

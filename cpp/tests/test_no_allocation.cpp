@@ -1,0 +1,60 @@
+// `step` does not allocate: operator new is counted, and Eigen's runtime malloc check is armed
+// (EIGEN_RUNTIME_NO_MALLOC), while every estimator, the controller and the closed loop step.
+#define EIGEN_RUNTIME_NO_MALLOC
+#include <cstdlib>
+#include <new>
+
+#include "check.hpp"
+#include <servo_uio/servo_uio.hpp>
+
+namespace {
+long g_news = 0;
+}
+
+// The replacement pair below is malloc/free underneath; GCC cannot see that they match.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
+void* operator new(std::size_t n) {
+  ++g_news;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace servo_uio;
+
+template <class Scalar>
+void check_scalar() {
+  Uio<Scalar> uio;
+  Eso<Scalar> eso;
+  Ndo<Scalar> ndo;
+  Smo<Scalar> smo;
+  TrackingController<Scalar> ctrl;
+  ClosedLoop<Scalar> loop;
+  Scalar acc = 0;
+  const long before = g_news;
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int i = 0; i < 1000; ++i) {
+    const Sample<Scalar> s{Scalar(0.01) * static_cast<Scalar>(i), Scalar(0.1), Scalar(1)};
+    const Scalar f = uio.step(s) + eso.step(s) + ndo.step(s) + smo.step(s);
+    acc += f + ctrl.step(s.position, s.velocity, ReferencePoint<Scalar>{}, f).command;
+    acc += loop.step().voltage;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  CHECK(g_news == before);
+  CHECK(std::isfinite(acc));
+}
+
+int main() {
+  // The counter works: a heap allocation outside step is seen.
+  const long before = g_news;
+  void* probe = ::operator new(16);
+  CHECK(g_news == before + 1);
+  ::operator delete(probe);
+  check_scalar<double>();
+  check_scalar<float>();
+  return servo_uio_test::finish("test_no_allocation");
+}

@@ -1,0 +1,33 @@
+"""Bulk MCAP logs: numpy blocks in, numpy blocks out (pure Python + numpy + zstandard).
+
+- :class:`LogWriter` writes ``ros2``-profile, zstd-chunked, fully indexed MCAP files,
+  atomically and deterministically, from columns of samples.
+- :class:`LogReader` reads them (or any MCAP file whose channels are flat CDR messages)
+  chunk by chunk into arrays per topic and field.
+- :class:`MessageSchema` describes a fixed-layout ROS 2 message; :mod:`.topics` holds the
+  schemas and topics of a ``servo-cli simulate`` log.
+"""
+
+from . import topics
+from .channel import ChannelInfo
+from .decode import FixedLayoutCdrDecoder, PayloadDecoder
+from .errors import LogFormatError, UnsupportedChannelError
+from .reader import TIME_KEY, LogReader, LogStatistics
+from .schema import MessageSchema, parse_ros2msg
+from .writer import DEFAULT_CHUNK_SIZE, LogWriter
+
+__all__ = [
+    "DEFAULT_CHUNK_SIZE",
+    "TIME_KEY",
+    "ChannelInfo",
+    "FixedLayoutCdrDecoder",
+    "LogFormatError",
+    "LogReader",
+    "LogStatistics",
+    "LogWriter",
+    "MessageSchema",
+    "PayloadDecoder",
+    "UnsupportedChannelError",
+    "parse_ros2msg",
+    "topics",
+]

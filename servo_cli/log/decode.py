@@ -1,0 +1,145 @@
+"""Bulk decoding of message payloads into numpy columns.
+
+A :class:`PayloadDecoder` turns the payloads of many messages of one channel (given as offsets
+and lengths into a chunk's uncompressed bytes) into one array per field. The reader picks a
+decoder per channel with :func:`decoder_for`, trying each factory in turn; the built-in
+:class:`FixedLayoutCdrDecoder` handles flat CDR messages of primitive fields through a numpy
+view. A general decoder (strings, sequences, nested types) can be added as another factory
+without touching the reader.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+
+from .channel import ChannelInfo
+from .errors import UnsupportedChannelError
+from .gather import gather
+from .records import RecordError
+from .schema import MESSAGE_ENCODING, SCHEMA_ENCODING, MessageSchema
+
+__all__ = ["DecoderFactory", "FixedLayoutCdrDecoder", "PayloadDecoder", "decoder_for", "fixed_layout_factory"]
+
+#: Largest trailing padding accepted after a fixed-layout CDR body.
+MAX_TRAILING_PADDING = 7
+
+
+class PayloadDecoder(Protocol):
+    """Decodes payloads of one channel in bulk."""
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        """Fields this decoder can return, in schema order."""
+
+    def decode(
+        self, data: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, fields: Sequence[str]
+    ) -> dict[str, np.ndarray]:
+        """Arrays (owning their memory) of ``fields`` for the payloads at ``offsets``.
+
+        ``data`` is a uint8 array, ``offsets`` int64 and ``lengths`` int64 arrays of the
+        payloads (the Message record's ``data``); raise :class:`RecordError` on bad payloads.
+        """
+
+
+#: ``factory(channel) -> decoder``, or ``None`` with no opinion; raise
+#: :class:`UnsupportedChannelError` to explain why a channel cannot be decoded.
+DecoderFactory = Callable[[ChannelInfo], "PayloadDecoder | None"]
+
+
+class FixedLayoutCdrDecoder:
+    """Decoder of flat CDR (XCDR1) messages of primitive fields, via one strided numpy view.
+
+    Accepts the little-endian (``00 01``) and big-endian (``00 00``) plain CDR encapsulations,
+    and up to :data:`MAX_TRAILING_PADDING` bytes after the body.
+    """
+
+    def __init__(self, schema: MessageSchema) -> None:
+        self.schema = schema
+        body = schema.dtype
+        names = ["_rep_hi", "_rep_lo", *body.names]
+        offsets = [0, 1, *(4 + body.fields[n][1] for n in body.names)]
+        size = 4 + body.itemsize
+
+        def layout(order: str) -> np.dtype:
+            formats = ["u1", "u1", *(body.fields[n][0].newbyteorder(order) for n in body.names)]
+            return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": size})
+
+        self._le = layout("<")
+        self._be = layout(">")
+        self._native = {n: body.fields[n][0].newbyteorder("=") for n in body.names}
+        self.payload_size = size
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        return self.schema.field_names
+
+    def decode(
+        self, data: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, fields: Sequence[str]
+    ) -> dict[str, np.ndarray]:
+        if lengths.size:
+            short, long = int(lengths.min()), int(lengths.max())
+            if short < self.payload_size or long > self.payload_size + MAX_TRAILING_PADDING:
+                raise RecordError(
+                    f"message payloads of {short}..{long} bytes do not match the "
+                    f"{self.payload_size}-byte CDR layout of {self.schema.name}"
+                )
+        view = gather(data, offsets, self._le)
+        hi, lo = view["_rep_hi"], view["_rep_lo"]
+        bad = (hi != 0) | (lo > 1)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise RecordError(
+                f"message payload has CDR encapsulation 0x{hi[i]:02x}{lo[i]:02x}; only plain "
+                "CDR (0x0000 big-endian, 0x0001 little-endian) is supported"
+            )
+        out = {f: view[f].astype(self._native[f]) for f in fields}
+        big = lo == 0
+        if big.any():
+            swapped = gather(data, offsets[big], self._be)
+            for f in fields:
+                out[f][big] = swapped[f]
+        return out
+
+
+def fixed_layout_factory(channel: ChannelInfo) -> FixedLayoutCdrDecoder:
+    """The fixed-layout decoder for a channel, or :class:`UnsupportedChannelError` saying why not."""
+    if channel.message_encoding != MESSAGE_ENCODING:
+        raise UnsupportedChannelError(
+            channel.topic, f"message encoding {channel.message_encoding!r} is not {MESSAGE_ENCODING!r}"
+        )
+    if channel.schema_encoding != SCHEMA_ENCODING:
+        raise UnsupportedChannelError(
+            channel.topic, f"schema encoding {channel.schema_encoding!r} is not {SCHEMA_ENCODING!r}"
+        )
+    schema = channel.fixed_schema
+    if schema is None:
+        raise UnsupportedChannelError(
+            channel.topic,
+            f"schema {channel.schema_name!r} is not fixed-layout (strings, arrays or nested "
+            "types): it needs the general decoder, which is not available yet",
+        )
+    if "log_time" in schema.field_names:
+        raise UnsupportedChannelError(channel.topic, "a field named 'log_time' clashes with the time column")
+    return FixedLayoutCdrDecoder(schema)
+
+
+def decoder_for(channel: ChannelInfo, factories: Sequence[DecoderFactory] = ()) -> PayloadDecoder:
+    """The decoder for ``channel``: the fixed-layout one if it applies, else the first of
+    ``factories`` that returns one.
+
+    Raises
+    ------
+    UnsupportedChannelError
+        If no decoder applies (naming the channel's topic and the reason).
+    """
+    try:
+        return fixed_layout_factory(channel)
+    except UnsupportedChannelError as err:
+        for factory in factories:
+            decoder = factory(channel)
+            if decoder is not None:
+                return decoder
+        raise err

@@ -1,0 +1,47 @@
+"""Exceptions raised by the MCAP log reader and writer."""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["LogFormatError", "UnsupportedChannelError"]
+
+
+class LogFormatError(ValueError):
+    """A file is not a well-formed MCAP log (bad magic, truncation, CRC or length mismatch...).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file that was being read.
+    problem : str
+        What is wrong with it, in words.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], problem: str) -> None:
+        self.path = os.fspath(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")
+
+    def __reduce__(self):  # keep pickling (multiprocessing) working with two arguments
+        return (type(self), (self.path, self.problem))
+
+
+class UnsupportedChannelError(ValueError):
+    """A channel's messages cannot be decoded by the bulk (fixed-layout CDR) decoder.
+
+    Parameters
+    ----------
+    topic : str
+        The channel's topic.
+    reason : str
+        Why the channel is not supported (schema not fixed-layout, encoding not ``cdr``, ...).
+    """
+
+    def __init__(self, topic: str, reason: str) -> None:
+        self.topic = topic
+        self.reason = reason
+        super().__init__(f"channel {topic!r}: {reason}")
+
+    def __reduce__(self):
+        return (type(self), (self.topic, self.reason))

@@ -1,0 +1,606 @@
+"""Bulk MCAP reader: chunks in, numpy columns per topic and field out.
+
+:class:`LogReader` reads the footer and summary (or, without a summary, scans the file's
+top-level records), then decodes one chunk at a time: the chunk's MessageIndex (or a mostly
+vectorised record walk, see :mod:`.walk`) gives the offsets of the wanted channels' messages,
+their opcodes, channel ids and lengths are checked with numpy, and their payloads are decoded
+in bulk by a :class:`~.decode.PayloadDecoder`. Memory holds one chunk and its arrays at a time.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .channel import ChannelInfo
+from .compression import make_decompressor
+from .decode import DecoderFactory, PayloadDecoder, decoder_for
+from .errors import LogFormatError
+from .gather import gather
+from .records import (
+    FOOTER_SIZE,
+    MAGIC,
+    RECORD_PREFIX,
+    ChannelRecord,
+    ChunkHeader,
+    ChunkIndexRecord,
+    FooterRecord,
+    HeaderRecord,
+    MetadataIndexRecord,
+    MetadataRecord,
+    Opcode,
+    RecordError,
+    SchemaRecord,
+    StatisticsRecord,
+    SummaryOffsetRecord,
+)
+from .walk import walk_records
+
+__all__ = ["LogReader", "LogStatistics", "TIME_KEY"]
+
+#: Key of the log-time column (int64 ns) in every topic's arrays.
+TIME_KEY = "log_time"
+#: Statistics of a log (the MCAP Statistics record).
+LogStatistics = StatisticsRecord
+
+# Message record up to its payload: prefix, channel_id, sequence, log_time, publish_time.
+_MESSAGE_HEAD = np.dtype(
+    {
+        "names": ["op", "len", "channel", "sequence", "log_time", "publish_time"],
+        "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
+        "offsets": [0, 1, 9, 11, 15, 23],
+        "itemsize": 31,
+    }
+)
+_LOOSE_SPAN = 4 << 20  # top-level records grouped into one segment (files without chunks)
+
+
+@dataclass
+class _Segment:
+    """A run of records to decode: a Chunk record, or top-level records outside chunks."""
+
+    start_time: int
+    end_time: int
+    offset: int  # file offset of the Chunk record (or of the first loose record)
+    length: int  # its length, prefix included (or the loose records' total length)
+    is_chunk: bool
+    message_index_offsets: dict[int, int] = field(default_factory=dict)
+    message_index_length: int = 0
+
+
+class LogReader:
+    """Read an MCAP log in bulk, chunk by chunk, as numpy arrays.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The MCAP file.
+    validate_crc : bool, optional
+        Check the summary CRC on opening and each chunk's ``uncompressed_crc`` as it is read
+        (a stored CRC of 0 means "not available" and is not checked).
+    decoder_factories : sequence of callables, optional
+        Extra payload decoders tried, in order, for channels the built-in fixed-layout CDR
+        decoder cannot handle (see :mod:`servo_cli.log.decode`).
+
+    Raises
+    ------
+    LogFormatError
+        If the file is not MCAP, is truncated, or its summary is malformed or fails its CRC.
+
+    Examples
+    --------
+    >>> with LogReader("run.mcap") as log:                                  # doctest: +SKIP
+    ...     for block in log.iter_blocks(["/drive"], {"/drive": ["position"]}):
+    ...         t, x = block["/drive"]["log_time"], block["/drive"]["position"]
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        validate_crc: bool = True,
+        decoder_factories: Sequence[DecoderFactory] = (),
+    ) -> None:
+        self.path = os.fspath(path)
+        self.validate_crc = validate_crc
+        self._factories = tuple(decoder_factories)
+        self._decompressors: dict[str, object] = {}
+        self._file = open(self.path, "rb")
+        try:
+            self._open()
+        except BaseException:
+            self._file.close()
+            raise
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def __enter__(self) -> LogReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._file.close()
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def channels(self) -> tuple[ChannelInfo, ...]:
+        """The channels, by id."""
+        return tuple(self._channels[i] for i in sorted(self._channels))
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The channels' topics, by channel id."""
+        return tuple(ch.topic for ch in self.channels)
+
+    def channel(self, topic: str) -> ChannelInfo:
+        """The channel on ``topic``."""
+        matches = [ch for ch in self._channels.values() if ch.topic == topic]
+        if not matches:
+            raise ValueError(f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}")
+        if len(matches) > 1:
+            raise ValueError(f"{self.path}: topic {topic!r} has {len(matches)} channels; not supported")
+        return matches[0]
+
+    @property
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """Metadata records, name -> map of strings (a later record of a name wins)."""
+        return {name: dict(values) for name, values in self._metadata.items()}
+
+    @property
+    def statistics(self) -> LogStatistics | None:
+        """The file's Statistics record, or ``None`` if it has none."""
+        return self._statistics
+
+    @property
+    def start_time(self) -> int:
+        """Earliest message log time (ns); 0 without messages."""
+        if self._statistics is not None:
+            return self._statistics.message_start_time
+        return min((s.start_time for s in self._segments), default=0)
+
+    @property
+    def end_time(self) -> int:
+        """Latest message log time (ns); 0 without messages."""
+        if self._statistics is not None:
+            return self._statistics.message_end_time
+        return max((s.end_time for s in self._segments), default=0)
+
+    @property
+    def chunk_count(self) -> int:
+        """Number of Chunk records."""
+        return sum(s.is_chunk for s in self._segments)
+
+    # ------------------------------------------------------------------ reading messages
+
+    def iter_blocks(
+        self, topics: Iterable[str], fields: Mapping[str, Iterable[str]] | None = None
+    ) -> Iterator[dict[str, dict[str, np.ndarray]]]:
+        """Yield, chunk by chunk in time order, the wanted topics' messages as arrays.
+
+        Parameters
+        ----------
+        topics : iterable of str
+            Topics to read.
+        fields : mapping topic -> iterable of str, optional
+            Fields to decode per topic (default: all fields of each topic).
+
+        Yields
+        ------
+        dict
+            topic -> {``"log_time"``: int64 ns array, field: array, ...}, one entry per
+            wanted topic (empty arrays for a topic absent from the chunk). Chunks holding none
+            of the wanted topics are skipped without being decompressed when they are indexed.
+
+        Raises
+        ------
+        UnsupportedChannelError
+            If a topic's messages cannot be decoded in bulk (before anything is yielded).
+        LogFormatError
+            On a malformed chunk or message, or a CRC mismatch.
+        """
+        plan = self._plan(topics, fields)
+        for segment in sorted(self._segments, key=lambda s: (s.start_time, s.offset)):
+            block = self._read_segment(segment, plan)
+            if block is not None:
+                yield block
+
+    def read_all(
+        self, topics: Iterable[str], fields: Mapping[str, Iterable[str]] | None = None
+    ) -> dict[str, dict[str, np.ndarray]]:
+        """All messages of ``topics``: like :meth:`iter_blocks`, concatenated over chunks."""
+        plan = self._plan(topics, fields)
+        out: dict[str, dict[str, list[np.ndarray]]] = {topic: {} for topic in plan}
+        for block in self.iter_blocks(list(plan), {t: p[2] for t, p in plan.items()}):
+            for topic, arrays in block.items():
+                for name, arr in arrays.items():
+                    out[topic].setdefault(name, []).append(arr)
+        result: dict[str, dict[str, np.ndarray]] = {}
+        for topic, (ch, decoder, names) in plan.items():
+            dtypes = {TIME_KEY: np.dtype(np.int64), **_field_dtypes(decoder, names)}
+            result[topic] = {
+                name: np.concatenate(out[topic][name]) if out[topic].get(name) else np.empty(0, dtypes.get(name))
+                for name in (TIME_KEY, *names)
+            }
+        return result
+
+    # ------------------------------------------------------------------ opening
+
+    def _fail(self, problem: str) -> LogFormatError:
+        return LogFormatError(self.path, problem)
+
+    def _read_at(self, offset: int, size: int, what: str) -> bytes:
+        self._file.seek(offset)
+        data = self._file.read(size)
+        if len(data) != size:
+            raise self._fail(f"truncated: {what} at offset {offset} needs {size} bytes, file has {len(data)}")
+        return data
+
+    def _open(self) -> None:
+        self._size = os.fstat(self._file.fileno()).st_size
+        self._channels: dict[int, ChannelInfo] = {}
+        self._metadata: dict[str, dict[str, str]] = {}
+        self._statistics: LogStatistics | None = None
+        self._segments: list[_Segment] = []
+        lead = self._file.read(len(MAGIC))
+        if lead != MAGIC:
+            raise self._fail("not an MCAP file (bad leading magic)")
+        op, length = RECORD_PREFIX.unpack(self._read_at(len(MAGIC), RECORD_PREFIX.size, "Header record"))
+        if op != Opcode.HEADER:
+            raise self._fail(f"first record has opcode 0x{op:02x}, not Header")
+        if length > self._size - len(MAGIC) - RECORD_PREFIX.size:
+            raise self._fail("truncated: the Header record runs past the end of the file")
+        self.header = self._decode(HeaderRecord, self._file.read(length))
+        self._data_start = len(MAGIC) + RECORD_PREFIX.size + length
+
+        footer_at = self._size - len(MAGIC) - FOOTER_SIZE
+        if footer_at < self._data_start or self._read_at(self._size - len(MAGIC), len(MAGIC), "magic") != MAGIC:
+            raise self._fail("truncated: the file does not end with the MCAP footer and magic")
+        raw_footer = self._read_at(footer_at, FOOTER_SIZE, "Footer")
+        op, length = RECORD_PREFIX.unpack_from(raw_footer)
+        if op != Opcode.FOOTER or length != 20:
+            raise self._fail("truncated or corrupt: no Footer record before the trailing magic")
+        footer = self._decode(FooterRecord, raw_footer[RECORD_PREFIX.size :])
+        self._footer_at = footer_at
+        if not (footer.summary_start and self._read_summary(footer, raw_footer)):
+            self._scan(footer_at)
+
+    def _decode(self, kind, content):
+        try:
+            return kind.decode(content)
+        except RecordError as err:
+            raise self._fail(str(err)) from None
+
+    def _records(self, data: bytes, base: int) -> Iterator[tuple[int, int, memoryview]]:
+        """(file offset, opcode, content) of the records tiling ``data`` (found at ``base``)."""
+        view = memoryview(data)
+        pos = 0
+        while pos < len(data):
+            if len(data) - pos < RECORD_PREFIX.size:
+                raise self._fail(f"record prefix at offset {base + pos} is cut short")
+            op, length = RECORD_PREFIX.unpack_from(view, pos)
+            end = pos + RECORD_PREFIX.size + length
+            if end > len(data):
+                raise self._fail(f"record at offset {base + pos} (opcode 0x{op:02x}) has a bad length {length}")
+            yield base + pos, op, view[pos + RECORD_PREFIX.size : end]
+            pos = end
+
+    def _read_summary(self, footer: FooterRecord, raw_footer: bytes) -> bool:
+        """Load channels, chunk indexes, metadata and statistics from the summary.
+
+        Returns False when the summary is not enough to find every message (the caller then
+        scans the file).
+        """
+        start = footer.summary_start
+        if not self._data_start <= start <= self._footer_at:
+            raise self._fail(f"Footer.summary_start {start} is outside the file")
+        summary = self._read_at(start, self._footer_at - start, "summary section")
+        if self.validate_crc and footer.summary_crc:
+            crc = zlib.crc32(raw_footer[: RECORD_PREFIX.size + 16], zlib.crc32(summary))
+            if crc != footer.summary_crc:
+                raise self._fail(f"summary CRC mismatch (stored 0x{footer.summary_crc:08x}, computed 0x{crc:08x})")
+        schemas: dict[int, SchemaRecord] = {}
+        channels: dict[int, ChannelRecord] = {}
+        chunk_indexes: list[ChunkIndexRecord] = []
+        metadata_indexes: list[MetadataIndexRecord] = []
+        for _, op, content in self._records(summary, start):
+            if op == Opcode.SCHEMA:
+                rec = self._decode(SchemaRecord, content)
+                schemas[rec.id] = rec
+            elif op == Opcode.CHANNEL:
+                rec = self._decode(ChannelRecord, content)
+                channels[rec.id] = rec
+            elif op == Opcode.CHUNK_INDEX:
+                chunk_indexes.append(self._decode(ChunkIndexRecord, content))
+            elif op == Opcode.METADATA_INDEX:
+                metadata_indexes.append(self._decode(MetadataIndexRecord, content))
+            elif op == Opcode.STATISTICS:
+                self._statistics = self._decode(StatisticsRecord, content)
+            elif op == Opcode.SUMMARY_OFFSET:
+                self._decode(SummaryOffsetRecord, content)
+        stats = self._statistics
+        if stats is not None and (
+            stats.chunk_count != len(chunk_indexes)
+            or stats.metadata_count != len(metadata_indexes)
+            or (stats.message_count and not chunk_indexes)
+        ):
+            return False  # messages outside chunks, or unindexed chunks: scan instead
+        if stats is None and not chunk_indexes:
+            return False
+        counts = stats.channel_message_counts if stats is not None else {}
+        self._set_channels(schemas, channels, counts)
+        for ci in chunk_indexes:
+            self._segments.append(
+                _Segment(
+                    ci.message_start_time,
+                    ci.message_end_time,
+                    ci.chunk_start_offset,
+                    ci.chunk_length,
+                    True,
+                    dict(ci.message_index_offsets),
+                    ci.message_index_length,
+                )
+            )
+        for mi in metadata_indexes:
+            raw = self._read_at(mi.offset, mi.length, "Metadata record")
+            op, length = RECORD_PREFIX.unpack_from(raw)
+            if op != Opcode.METADATA or length != mi.length - RECORD_PREFIX.size:
+                raise self._fail(f"MetadataIndex {mi.name!r} points at offset {mi.offset}, not a Metadata record")
+            rec = self._decode(MetadataRecord, raw[RECORD_PREFIX.size :])
+            self._metadata[rec.name] = rec.metadata
+        return True
+
+    def _set_channels(
+        self, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord], counts: Mapping[int, int]
+    ) -> None:
+        for cid, rec in channels.items():
+            schema = schemas.get(rec.schema_id)
+            if rec.schema_id and schema is None:
+                raise self._fail(f"channel {rec.topic!r} refers to schema {rec.schema_id}, which is not in the file")
+            self._channels[cid] = ChannelInfo(
+                id=cid,
+                topic=rec.topic,
+                message_encoding=rec.message_encoding,
+                metadata=rec.metadata,
+                schema_id=rec.schema_id,
+                schema_name=schema.name if schema else "",
+                schema_encoding=schema.encoding if schema else "",
+                schema_data=schema.data if schema else b"",
+                message_count=counts.get(cid),
+            )
+
+    def _scan(self, end: int) -> None:
+        """Forward scan of the data section (file without a usable summary)."""
+        schemas: dict[int, SchemaRecord] = {}
+        channels: dict[int, ChannelRecord] = {}
+        counts: dict[int, int] = {}
+        counts_known = True
+        f = self._file
+        pos = self._data_start
+        f.seek(pos)
+        last_chunk: _Segment | None = None
+        loose: _Segment | None = None
+        while pos < end:
+            prefix = f.read(RECORD_PREFIX.size)
+            if len(prefix) < RECORD_PREFIX.size:
+                raise self._fail(f"truncated: record prefix at offset {pos}")
+            op, length = RECORD_PREFIX.unpack(prefix)
+            if length > end - pos - RECORD_PREFIX.size:
+                raise self._fail(f"record at offset {pos} (opcode 0x{op:02x}) runs past the data section (truncated?)")
+            size = RECORD_PREFIX.size + length
+            if op == Opcode.DATA_END:
+                break
+            if op == Opcode.MESSAGE:
+                if length < 22:
+                    raise self._fail(f"Message record at offset {pos} is too short")
+                head = f.read(22)
+                f.seek(pos + size)
+                cid = int.from_bytes(head[:2], "little")
+                t = int.from_bytes(head[6:14], "little")
+                counts[cid] = counts.get(cid, 0) + 1
+                if loose is None or loose.length + size > _LOOSE_SPAN or loose.offset + loose.length != pos:
+                    loose = _Segment(t, t, pos, 0, False)
+                    self._segments.append(loose)
+                loose.length += size
+                loose.start_time, loose.end_time = min(loose.start_time, t), max(loose.end_time, t)
+                last_chunk = None
+            elif op == Opcode.CHUNK:
+                head = self._decode(ChunkHeader, f.read(min(length, 4096)))
+                f.seek(pos + size)
+                last_chunk = _Segment(head.message_start_time, head.message_end_time, pos, size, True)
+                self._segments.append(last_chunk)
+            elif op == Opcode.MESSAGE_INDEX:
+                content = f.read(length)
+                if last_chunk is not None and len(content) >= 6:
+                    cid = int.from_bytes(content[:2], "little")
+                    n_entries = int.from_bytes(content[2:6], "little") // 16
+                    last_chunk.message_index_offsets[cid] = pos
+                    last_chunk.message_index_length += size
+                    counts[cid] = counts.get(cid, 0) + n_entries
+            elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
+                content = f.read(length)
+                if op == Opcode.SCHEMA:
+                    rec = self._decode(SchemaRecord, content)
+                    schemas[rec.id] = rec
+                elif op == Opcode.CHANNEL:
+                    rec = self._decode(ChannelRecord, content)
+                    channels[rec.id] = rec
+                else:
+                    rec = self._decode(MetadataRecord, content)
+                    self._metadata[rec.name] = rec.metadata
+                last_chunk = None
+            else:  # attachments, unknown and application records: skipped
+                f.seek(pos + size)
+                last_chunk = None
+            pos += size
+        for seg in self._segments:
+            if seg.is_chunk and not seg.message_index_offsets:
+                counts_known = False
+        self._set_channels(schemas, channels, counts if counts_known else {})
+        if counts_known:
+            for cid in self._channels:
+                if cid not in counts:
+                    self._channels[cid] = _with_count(self._channels[cid], 0)
+
+    # ------------------------------------------------------------------ decoding
+
+    def _plan(
+        self, topics: Iterable[str], fields: Mapping[str, Iterable[str]] | None
+    ) -> dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]]:
+        if isinstance(topics, str):
+            topics = [topics]
+        fields = dict(fields or {})
+        plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]] = {}
+        for topic in topics:
+            ch = self.channel(topic)
+            decoder = decoder_for(ch, self._factories)
+            names = tuple(fields.pop(topic)) if topic in fields else decoder.field_names
+            unknown = [n for n in names if n not in decoder.field_names]
+            if unknown:
+                raise ValueError(f"{self.path}: topic {topic!r} has no fields {unknown}; fields: {list(decoder.field_names)}")
+            plan[topic] = (ch, decoder, names)
+        if fields:
+            raise ValueError(f"{self.path}: fields given for topics not read: {sorted(fields)}")
+        return plan
+
+    def _load(self, segment: _Segment) -> bytes:
+        """The uncompressed records of a segment, checked."""
+        raw = self._read_at(segment.offset, segment.length, "Chunk record" if segment.is_chunk else "records")
+        if not segment.is_chunk:
+            return raw
+        op, length = RECORD_PREFIX.unpack_from(raw)
+        if op != Opcode.CHUNK or length != segment.length - RECORD_PREFIX.size:
+            raise self._fail(f"chunk index points at offset {segment.offset}, which is not a Chunk record of that length")
+        head = self._decode(ChunkHeader, memoryview(raw)[RECORD_PREFIX.size :])
+        if head.header_size + head.compressed_size != segment.length:
+            raise self._fail(f"Chunk at offset {segment.offset}: records length {head.compressed_size} does not fit the record")
+        body = memoryview(raw)[head.header_size :]
+        decompress = self._decompressors.get(head.compression)
+        if decompress is None:
+            try:
+                decompress = self._decompressors[head.compression] = make_decompressor(head.compression)
+            except ValueError as err:
+                raise self._fail(f"Chunk at offset {segment.offset}: {err}") from None
+        try:
+            records = decompress(body, head.uncompressed_size)
+        except Exception as err:  # zstd/lz4 errors have library-specific types
+            raise self._fail(f"Chunk at offset {segment.offset}: {head.compression} decompression failed: {err}") from None
+        if len(records) != head.uncompressed_size:
+            raise self._fail(
+                f"Chunk at offset {segment.offset}: decompressed to {len(records)} bytes, header says {head.uncompressed_size}"
+            )
+        if self.validate_crc and head.uncompressed_crc:
+            crc = zlib.crc32(records)
+            if crc != head.uncompressed_crc:
+                raise self._fail(
+                    f"Chunk at offset {segment.offset}: CRC mismatch (stored 0x{head.uncompressed_crc:08x}, computed 0x{crc:08x})"
+                )
+        return records
+
+    def _message_offsets(
+        self, segment: _Segment, data: np.ndarray, wanted: set[int]
+    ) -> dict[int, tuple[np.ndarray, np.ndarray | None]]:
+        """channel id -> (message offsets in ``data``, index times or None) for wanted channels."""
+        if segment.is_chunk and segment.message_index_offsets:
+            return self._indexed_offsets(segment, wanted)
+        try:
+            offsets, opcodes, _ = walk_records(data)
+        except RecordError as err:
+            raise self._fail(f"records at offset {segment.offset}: {err}") from None
+        msgs = offsets[opcodes == Opcode.MESSAGE]
+        if msgs.size and int(msgs.max()) + 31 > data.shape[0]:
+            raise self._fail(f"records at offset {segment.offset}: a Message record is too short")
+        ids = gather(data, msgs + 9, np.dtype("<u2")) if msgs.size else np.empty(0, np.uint16)
+        return {cid: (msgs[ids == cid], None) for cid in wanted}
+
+    def _indexed_offsets(self, segment: _Segment, wanted: set[int]) -> dict[int, tuple[np.ndarray, np.ndarray | None]]:
+        region_start = segment.offset + segment.length
+        region = None
+        out: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
+        for cid in wanted:
+            where = segment.message_index_offsets.get(cid)
+            if where is None:
+                out[cid] = (np.empty(0, np.int64), np.empty(0, np.int64))
+                continue
+            rel = where - region_start
+            if 0 <= rel and rel + 15 <= segment.message_index_length:
+                if region is None:
+                    region = self._read_at(region_start, segment.message_index_length, "MessageIndex records")
+                buf, at = region, rel
+            else:
+                buf, at = self._read_at(where, 15, "MessageIndex record"), 0
+            op, length = RECORD_PREFIX.unpack_from(buf, at)
+            channel = int.from_bytes(buf[at + 9 : at + 11], "little")
+            array_len = int.from_bytes(buf[at + 11 : at + 15], "little")
+            if op != Opcode.MESSAGE_INDEX or channel != cid or array_len % 16 or array_len + 6 > length:
+                raise self._fail(f"bad MessageIndex record for channel {cid} at offset {where}")
+            if buf is region and at + 15 + array_len <= len(region):
+                entries = np.frombuffer(region, np.dtype("<u8"), array_len // 8, at + 15)
+            else:
+                entries = np.frombuffer(self._read_at(where + 15, array_len, "MessageIndex entries"), np.dtype("<u8"))
+            entries = entries.reshape(-1, 2)
+            offsets = entries[:, 1].astype(np.int64)
+            times = entries[:, 0]
+            if offsets.size > 1 and np.any(offsets[1:] <= offsets[:-1]):
+                order = np.argsort(offsets, kind="stable")
+                offsets, times = offsets[order], times[order]
+            out[cid] = (offsets, times)
+        return out
+
+    def _read_segment(
+        self, segment: _Segment, plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]]
+    ) -> dict[str, dict[str, np.ndarray]] | None:
+        wanted = {ch.id for ch, _, _ in plan.values()}
+        if segment.is_chunk and segment.message_index_offsets and not wanted & set(segment.message_index_offsets):
+            return None
+        records = self._load(segment)
+        data = np.frombuffer(records, np.uint8)
+        located = self._message_offsets(segment, data, wanted)
+        where = f"{'Chunk' if segment.is_chunk else 'records'} at offset {segment.offset}"
+        block: dict[str, dict[str, np.ndarray]] = {}
+        for topic, (ch, decoder, names) in plan.items():
+            offsets, index_times = located[ch.id]
+            try:
+                head = gather(data, offsets, _MESSAGE_HEAD)
+            except RecordError as err:
+                raise self._fail(f"{where}: {topic}: {err}") from None
+            if offsets.size:
+                if np.any(head["op"] != Opcode.MESSAGE) or np.any(head["channel"] != ch.id):
+                    raise self._fail(f"{where}: {topic}: message index points at a record that is not a Message on channel {ch.id}")
+                lengths = head["len"]
+                if int(lengths.min()) < 22 or np.any(lengths > (data.shape[0] - offsets - 9).astype(np.uint64)):
+                    raise self._fail(f"{where}: {topic}: a Message record has a bad length")
+                times = head["log_time"]
+                if int(times.max()) > np.iinfo(np.int64).max:
+                    raise self._fail(f"{where}: {topic}: log_time beyond 2**63 ns")
+                if index_times is not None and not np.array_equal(index_times, times):
+                    raise self._fail(f"{where}: {topic}: MessageIndex times differ from the messages' log_time")
+                try:
+                    columns = decoder.decode(data, offsets + 31, lengths.astype(np.int64) - 22, names)
+                except RecordError as err:
+                    raise self._fail(f"{where}: {topic}: {err}") from None
+                block[topic] = {TIME_KEY: times.astype(np.int64), **columns}
+            else:
+                dtypes = _field_dtypes(decoder, names)
+                block[topic] = {TIME_KEY: np.empty(0, np.int64), **{n: np.empty(0, dtypes.get(n)) for n in names}}
+        return block
+
+
+def _field_dtypes(decoder: PayloadDecoder, names: Sequence[str]) -> dict[str, np.dtype]:
+    schema = getattr(decoder, "schema", None)
+    if schema is None:
+        return {}
+    return {n: schema.dtype.fields[n][0].newbyteorder("=") for n in names}
+
+
+def _with_count(ch: ChannelInfo, count: int) -> ChannelInfo:
+    from dataclasses import replace
+
+    return replace(ch, message_count=count)

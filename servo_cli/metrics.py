@@ -1,0 +1,76 @@
+"""Estimation and tracking metrics over a time window."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EstimatorMetrics:
+    """rms and max of ``F - F_hat`` over the window [N]."""
+
+    rms: float
+    max: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"rms": self.rms, "max": self.max}
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of a run over ``t >= t_min``.
+
+    Attributes
+    ----------
+    tracking_rms, tracking_max : float
+        rms and max of ``|x1 - x1d|`` [m] (absent, ``nan``, when the run has no reference).
+    estimators : dict
+        Estimator name -> :class:`EstimatorMetrics`.
+    t_min : float
+        Start of the window [s].
+    samples : int
+        Samples in the window.
+    """
+
+    tracking_rms: float
+    tracking_max: float
+    estimators: dict[str, EstimatorMetrics]
+    t_min: float
+    samples: int
+
+    def as_dict(self) -> dict:
+        out: dict = {}
+        if np.isfinite(self.tracking_rms):
+            out["tracking_rms"] = self.tracking_rms
+            out["tracking_max"] = self.tracking_max
+        for name, m in self.estimators.items():
+            out[name] = m.as_dict()
+        return out
+
+
+def _rms_max(x: np.ndarray) -> tuple[float, float]:
+    if x.size == 0:
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(np.square(x)))), float(np.max(np.abs(x)))
+
+
+def compute_metrics(
+    time: np.ndarray,
+    force: np.ndarray,
+    estimates: Mapping[str, np.ndarray],
+    tracking_error: np.ndarray | None = None,
+    t_min: float = 0.1,
+) -> Metrics:
+    """rms and max of ``F - F_hat`` per estimator (and of the tracking error) for ``t >= t_min``."""
+    time = np.asarray(time)
+    window = time >= t_min
+    est = {}
+    for name, f_hat in estimates.items():
+        est[name] = EstimatorMetrics(*_rms_max(np.asarray(force)[window] - np.asarray(f_hat)[window]))
+    if tracking_error is None:
+        t_rms = t_max = float("nan")
+    else:
+        t_rms, t_max = _rms_max(np.asarray(tracking_error)[window])
+    return Metrics(t_rms, t_max, est, float(t_min), int(np.count_nonzero(window)))

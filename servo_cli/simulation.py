@@ -1,0 +1,92 @@
+"""Closed-loop simulation in C++ with named numpy results."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterator
+
+import numpy as np
+
+from . import _core
+from .metrics import Metrics, compute_metrics
+from .scenario import Scenario
+
+ESTIMATORS = ("uio", "eso", "ndo", "smo")
+
+#: Samples per C++ call when a run is streamed in blocks.
+DEFAULT_BLOCK = 65536
+
+
+@dataclass
+class SimulationResult:
+    """A closed-loop run: one array per logged signal, one value per control sample.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    time : ndarray
+        ``t_n = n dt`` [s].
+    signals : dict of ndarray
+        ``position``, ``velocity`` (true x1, x2), ``force`` (true F) and its components
+        ``friction``, ``ripple``, ``load``; ``reference_position``/``_velocity``/``_acceleration``;
+        ``encoder_counts``, ``measured_position``, ``measured_velocity``; the estimates ``uio``,
+        ``eso``, ``ndo``, ``smo``; the control-law terms ``tracking_error``,
+        ``sliding_variable``, ``feedback``, ``compensation``, ``damping``, ``feedforward``,
+        ``command``; and ``voltage`` (applied from t_n on).
+    """
+
+    scenario: Scenario
+    signals: dict[str, np.ndarray]
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.signals["time"]
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        try:
+            return self.__dict__["signals"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def estimates(self) -> dict[str, np.ndarray]:
+        return {name: self.signals[name] for name in ESTIMATORS}
+
+    def metrics(self, t_min: float = 0.1) -> Metrics:
+        """rms/max of ``F - F_hat`` per estimator and of the tracking error for ``t >= t_min``."""
+        return compute_metrics(self.time, self.signals["force"], self.estimates(), self.signals["tracking_error"], t_min)
+
+
+def iter_blocks(scenario: Scenario, block: int = DEFAULT_BLOCK) -> Iterator[dict[str, np.ndarray]]:
+    """Runs the scenario in C++ in blocks of ``block`` samples (state carried over)."""
+    loop = _core.ClosedLoop(scenario.to_params())
+    remaining = scenario.samples
+    while remaining > 0:
+        n = min(block, remaining)
+        yield loop.run(n)
+        remaining -= n
+
+
+def simulate(
+    scenario: Scenario | None = None,
+    *,
+    block: int = DEFAULT_BLOCK,
+    on_block: Callable[[dict[str, np.ndarray]], None] | None = None,
+    keep: bool = True,
+) -> SimulationResult:
+    """Runs a closed-loop simulation of ``scenario`` (default: the paper's Fig. 1 study).
+
+    The loop runs in C++ (GIL released), ``block`` samples per call; ``on_block`` is called with
+    each block (e.g. to write a log or advance a progress bar). With ``keep=False`` the blocks
+    are not concatenated and the result's signals are empty (for long runs streamed to a log).
+    """
+    scenario = scenario or Scenario(name="paper-fig1")
+    parts: list[dict[str, np.ndarray]] = []
+    for blk in iter_blocks(scenario, block):
+        if on_block is not None:
+            on_block(blk)
+        if keep:
+            parts.append(blk)
+    if keep and parts:
+        signals = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    else:
+        signals = {}
+    return SimulationResult(scenario, signals)
