@@ -20,6 +20,7 @@ from ._core import (
     Smo,
     TrackingController,
     Uio,
+    UioPosition,
     __version__ as _core_version,
 )
 from .metrics import EstimatorMetrics, Metrics, compute_metrics
@@ -46,6 +47,7 @@ __all__ = [
     "Smo",
     "TrackingController",
     "Uio",
+    "UioPosition",
     "compute_metrics",
     "scenario_by_name",
     "simulate",

@@ -47,7 +47,7 @@ py::array_t<double> run_estimator(Estimator& est, const Array& position, const A
 
 template <typename Estimator, typename Cls>
 void bind_common(Cls& cls) {
-  cls.def("reset", &Estimator::reset, "Resets the state to zero (parameters are kept).")
+  cls.def("reset", [](Estimator& e) { e.reset(); }, "Resets the state to zero (parameters are kept).")
       .def(
           "step",
           [](Estimator& e, double position, double velocity, double voltage) {
@@ -139,6 +139,28 @@ so F_hat = F/(ks+1). Exact ZOH discretisation, pole exp(-dt/k); requires dt <= k
       .def_property_readonly("filtered_velocity", &Uio<double>::filtered_velocity)
       .def_property_readonly("filtered_voltage", &Uio<double>::filtered_voltage);
   bind_common<Uio<double>>(uio);
+
+  py::class_<UioPosition<double>> uiop(m, "UioPosition", R"pbdoc(The UIO in position-input form (second-order filters).
+
+F_hat = [(-b s^2 + a s) x1 + u] / (ks+1)^2 = F/(ks+1)^2, computed from the position and the
+voltage through filters only (no differentiation): the encoder's quantisation reaches the
+estimate with gain b/k^2 instead of the (b/k) sqrt(2)/dt of (5) on a differenced velocity.
+The `velocity` argument of `step`/`run` is ignored. Requires dt <= k.)pbdoc");
+  uiop.def(py::init([](double a, double b, double k, double dt) {
+             UioPosition<double>::Params p{a, b, k, dt};
+             check(UioPosition<double>::validate(p));
+             return UioPosition<double>(p);
+           }),
+           py::arg("a"), py::arg("b"), py::arg("k"), py::arg("dt"))
+      .def_property_readonly("a", [](const UioPosition<double>& e) { return e.params().a; })
+      .def_property_readonly("b", [](const UioPosition<double>& e) { return e.params().b; })
+      .def_property_readonly("k", [](const UioPosition<double>& e) { return e.params().k; })
+      .def_property_readonly("dt", [](const UioPosition<double>& e) { return e.params().dt; })
+      .def_property_readonly("filtered_velocity", &UioPosition<double>::filtered_velocity);
+  bind_common<UioPosition<double>>(uiop);
+  uiop.def(
+      "reset", [](UioPosition<double>& e, double position) { e.reset(position); }, py::arg("position"),
+      "Resets to the state of an axis resting at `position` (no start-up transient).");
 
   py::class_<Eso<double>> eso(m, "Eso", R"pbdoc(Extended state observer, eq. (12) corrected (NOTES erratum 3).
 

@@ -66,9 +66,29 @@ void transfer_function(double frequency) {
   std::printf("f = %7.2f Hz: gain %.5f (1/(ks+1): %.5f), phase %.5f rad (%.5f)\n", frequency, gain, expected, phase, -std::atan(w * k));
   CHECK_NEAR(phase, -std::atan(w * k), 2e-4);
 }
+
+// The position-input UIO: F_hat/F = 1/(ks+1)^2, gain 1/(1 + (wk)^2), phase -2 atan(wk),
+// from the position alone (no velocity in its input).
+void position_form(double frequency) {
+  const double k = 1e-3, dt = 1e-5;
+  const double w = 2 * kPi * frequency;
+  Trace tr = servo_uio_test::open_loop(20.0, frequency, 0.0, dt, static_cast<std::int64_t>(0.1 / dt));
+  for (double& v : tr.velocity) v = 1e300;  // must not be used
+  UioPosition<double>::Params p;
+  p.k = k;
+  p.dt = dt;
+  UioPosition<double> uio(p);
+  const std::vector<double> f = servo_uio_test::run(uio, tr);
+  const auto in = servo_uio_test::fit_sine(tr.time, tr.force, w, 0.02);
+  const auto out = servo_uio_test::fit_sine(tr.time, f, w, 0.02);
+  CHECK_NEAR(out.amplitude / in.amplitude * (1 + w * w * k * k), 1.0, 2e-4);
+  CHECK_NEAR(out.phase - in.phase, -2 * std::atan(w * k), 2e-4);
+}
 }  // namespace
 
 int main() {
+  position_form(50.0);
+  position_form(1.0 / (2 * kPi * 1e-3));
   theorem1(50.0, 1.0, 0.0, 1e-3, 1e-5);
   theorem1(30.0, 40.0, 0.3, 1e-3, 1e-5);
   theorem1(10.0, 200.0, 1.0, 2e-3, 2e-5);

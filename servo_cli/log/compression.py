@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import zstandard
@@ -21,7 +22,7 @@ def _lz4_frame():
 
 
 def make_compressor(compression: str, level: int | None = None) -> Callable[[memoryview], bytes]:
-    """A deterministic single-threaded compressor for chunk records.
+    """A deterministic compressor for chunk records, safe to call from several threads.
 
     Parameters
     ----------
@@ -31,8 +32,16 @@ def make_compressor(compression: str, level: int | None = None) -> Callable[[mem
         Compression level (zstd default 1, lz4 default 0).
     """
     if compression == "zstd":
-        cctx = zstandard.ZstdCompressor(level=1 if level is None else level, write_content_size=True, threads=0)
-        return cctx.compress
+        lvl = 1 if level is None else level
+        local = threading.local()  # a ZstdCompressor must not be used by two threads at once
+
+        def compress(data: memoryview) -> bytes:
+            cctx = getattr(local, "cctx", None)
+            if cctx is None:
+                cctx = local.cctx = zstandard.ZstdCompressor(level=lvl, write_content_size=True, threads=0)
+            return cctx.compress(data)
+
+        return compress
     if compression == "lz4":
         frame = _lz4_frame()
         lvl = 0 if level is None else level
@@ -43,7 +52,7 @@ def make_compressor(compression: str, level: int | None = None) -> Callable[[mem
 
 
 def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], bytes]:
-    """``decompress(data, uncompressed_size) -> bytes`` for a compression name.
+    """``decompress(data, uncompressed_size) -> bytes`` for a compression name (thread-safe).
 
     Raises
     ------
@@ -51,8 +60,15 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
         For an unknown compression name (the reader reports it as a format error).
     """
     if compression == "zstd":
-        dctx = zstandard.ZstdDecompressor()
-        return lambda data, size: dctx.decompress(data, max_output_size=size)
+        local = threading.local()
+
+        def decompress(data: bytes | memoryview, size: int) -> bytes:
+            dctx = getattr(local, "dctx", None)
+            if dctx is None:
+                dctx = local.dctx = zstandard.ZstdDecompressor()
+            return dctx.decompress(data, max_output_size=size)
+
+        return decompress
     if compression == "lz4":
         frame = _lz4_frame()
         return lambda data, size: frame.decompress(data)

@@ -10,7 +10,9 @@ in bulk by a :class:`~.decode.PayloadDecoder`. Memory holds one chunk and its ar
 from __future__ import annotations
 
 import os
+import threading
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -56,6 +58,7 @@ _MESSAGE_HEAD = np.dtype(
         "itemsize": 31,
     }
 )
+_HAVE_PREAD = hasattr(os, "pread")
 _LOOSE_SPAN = 4 << 20  # top-level records grouped into one segment (files without chunks)
 
 
@@ -85,6 +88,9 @@ class LogReader:
     decoder_factories : sequence of callables, optional
         Extra payload decoders tried, in order, for channels the built-in fixed-layout CDR
         decoder cannot handle (see :mod:`servo_cli.log.decode`).
+    prefetch : bool, optional
+        Read and decompress the next chunk in a background thread while the current one is
+        decoded (default True; at most two chunks are in memory).
 
     Raises
     ------
@@ -104,9 +110,12 @@ class LogReader:
         *,
         validate_crc: bool = True,
         decoder_factories: Sequence[DecoderFactory] = (),
+        prefetch: bool = True,
     ) -> None:
         self.path = os.fspath(path)
         self.validate_crc = validate_crc
+        self.prefetch = prefetch
+        self._lock = threading.Lock()
         self._factories = tuple(decoder_factories)
         self._decompressors: dict[str, object] = {}
         self._file = open(self.path, "rb")
@@ -207,10 +216,24 @@ class LogReader:
             On a malformed chunk or message, or a CRC mismatch.
         """
         plan = self._plan(topics, fields)
-        for segment in sorted(self._segments, key=lambda s: (s.start_time, s.offset)):
-            block = self._read_segment(segment, plan)
-            if block is not None:
-                yield block
+        wanted = {ch.id for ch, _, _ in plan.values()}
+        segments = [
+            s
+            for s in sorted(self._segments, key=lambda s: (s.start_time, s.offset))
+            if not (s.is_chunk and s.message_index_offsets and not wanted & set(s.message_index_offsets))
+        ]
+        if not self.prefetch or len(segments) < 2:
+            for segment in segments:
+                yield self._decode_segment(segment, self._load(segment), plan)
+            return
+        # Read and decompress the next chunk in a thread while this one is decoded.
+        with ThreadPoolExecutor(1, thread_name_prefix="servo-log-read") as pool:
+            upcoming = pool.submit(self._load, segments[0])
+            for i, segment in enumerate(segments):
+                records = upcoming.result()
+                if i + 1 < len(segments):
+                    upcoming = pool.submit(self._load, segments[i + 1])
+                yield self._decode_segment(segment, records, plan)
 
     def read_all(
         self, topics: Iterable[str], fields: Mapping[str, Iterable[str]] | None = None
@@ -237,8 +260,13 @@ class LogReader:
         return LogFormatError(self.path, problem)
 
     def _read_at(self, offset: int, size: int, what: str) -> bytes:
-        self._file.seek(offset)
-        data = self._file.read(size)
+        """``size`` bytes at ``offset`` (positional, safe from the prefetch thread)."""
+        if _HAVE_PREAD:
+            data = os.pread(self._file.fileno(), size, offset)
+        else:  # pragma: no cover - Windows
+            with self._lock:
+                self._file.seek(offset)
+                data = self._file.read(size)
         if len(data) != size:
             raise self._fail(f"truncated: {what} at offset {offset} needs {size} bytes, file has {len(data)}")
         return data
@@ -249,15 +277,14 @@ class LogReader:
         self._metadata: dict[str, dict[str, str]] = {}
         self._statistics: LogStatistics | None = None
         self._segments: list[_Segment] = []
-        lead = self._file.read(len(MAGIC))
-        if lead != MAGIC:
+        if self._file.read(len(MAGIC)) != MAGIC:
             raise self._fail("not an MCAP file (bad leading magic)")
         op, length = RECORD_PREFIX.unpack(self._read_at(len(MAGIC), RECORD_PREFIX.size, "Header record"))
         if op != Opcode.HEADER:
             raise self._fail(f"first record has opcode 0x{op:02x}, not Header")
         if length > self._size - len(MAGIC) - RECORD_PREFIX.size:
             raise self._fail("truncated: the Header record runs past the end of the file")
-        self.header = self._decode(HeaderRecord, self._file.read(length))
+        self.header = self._decode(HeaderRecord, self._read_at(len(MAGIC) + RECORD_PREFIX.size, length, "Header"))
         self._data_start = len(MAGIC) + RECORD_PREFIX.size + length
 
         footer_at = self._size - len(MAGIC) - FOOTER_SIZE
@@ -554,13 +581,13 @@ class LogReader:
             out[cid] = (offsets, times)
         return out
 
-    def _read_segment(
-        self, segment: _Segment, plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]]
-    ) -> dict[str, dict[str, np.ndarray]] | None:
+    def _decode_segment(
+        self,
+        segment: _Segment,
+        records: bytes,
+        plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]],
+    ) -> dict[str, dict[str, np.ndarray]]:
         wanted = {ch.id for ch, _, _ in plan.values()}
-        if segment.is_chunk and segment.message_index_offsets and not wanted & set(segment.message_index_offsets):
-            return None
-        records = self._load(segment)
         data = np.frombuffer(records, np.uint8)
         located = self._message_offsets(segment, data, wanted)
         where = f"{'Chunk' if segment.is_chunk else 'records'} at offset {segment.offset}"

@@ -32,7 +32,9 @@ MESSAGE_ENCODING = "cdr"
 #: CDR encapsulation header for little-endian plain CDR (representation id 0x0001, options 0).
 CDR_ENCAPSULATION_LE = b"\x00\x01\x00\x00"
 
-#: ROS 2 primitive type name -> little-endian numpy type. ``byte`` and ``char`` are octets.
+#: ROS 2 primitive type name -> little-endian numpy type. ``byte`` and ``char`` are read as
+#: unsigned octets (rosidl maps both to ``uint8_t``/``unsigned char`` in C++; other decoders
+#: differ: mcap_ros2 reads ``char`` as int8, rosbags writes ``byte`` as int8).
 PRIMITIVE_TYPES: dict[str, np.dtype] = {
     "bool": np.dtype("?"),
     "byte": np.dtype("u1"),

@@ -22,7 +22,9 @@ import secrets
 import struct
 import weakref
 import zlib
+from collections import deque
 from collections.abc import Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +79,7 @@ class _RowLayout:
     """The row dtype of a chunk holding one message of each of ``channels`` per row."""
 
     def __init__(self, channels: list[_Channel], target_bytes: int) -> None:
+        self.channels = channels
         self.channel_ids = tuple(ch.id for ch in channels)
         names: list[str] = []
         formats: list[object] = []
@@ -101,14 +104,24 @@ class _RowLayout:
         self.row_size = pos
         self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": pos})
         self.rows = max(1, target_bytes // pos)
-        # Zeroed, so CDR padding bytes are 0; the constant fields are filled once.
-        self.buf = np.zeros(self.rows, self.dtype)
-        self.bytes = self.buf.view(np.uint8)
-        self.times = np.zeros(self.rows, np.int64)
-        self.fill = 0
         self.seq_ramp = np.arange(self.rows, dtype=np.uint32)
+        self.spare: list[_ChunkBuffer] = []
+
+    def take_buffer(self) -> _ChunkBuffer:
+        return self.spare.pop() if self.spare else _ChunkBuffer(self)
+
+
+class _ChunkBuffer:
+    """One chunk's rows being assembled (constant fields filled once, CDR padding zero)."""
+
+    def __init__(self, layout: _RowLayout) -> None:
+        self.layout = layout
+        self.buf = np.zeros(layout.rows, layout.dtype)
+        self.bytes = self.buf.view(np.uint8)
+        self.times = np.zeros(layout.rows, np.int64)
+        self.fill = 0
         self.views: list[dict[str, np.ndarray]] = []
-        for k, ch in enumerate(channels):
+        for k, ch in enumerate(layout.channels):
             self.buf[f"{k}.op"] = Opcode.MESSAGE
             self.buf[f"{k}.len"] = 22 + 4 + ch.schema.size
             self.buf[f"{k}.ch"] = ch.id
@@ -118,16 +131,23 @@ class _RowLayout:
             self.views.append(views)
 
 
+def _compress_job(compress, raw: np.ndarray) -> tuple[bytes, int]:
+    """Compression and CRC of a chunk's records (both release the GIL)."""
+    return compress(raw), zlib.crc32(raw)
+
+
 def _check_column(topic: str, fname: str, ftype: np.dtype, value: object, n: int) -> np.ndarray:
     arr = np.asarray(value)
     if arr.shape != (n,):
         raise ValueError(f"{topic}:{fname}: expected shape ({n},), got {arr.shape}")
     src = arr.dtype
+    if n == 0:
+        return arr
     if ftype.kind == "b":
         ok = src.kind == "b"
     elif ftype.kind in "iu":
         ok = src.kind in "biu"
-        if ok and src.kind != "b" and not np.can_cast(src, ftype, "safe") and n:
+        if ok and src.kind != "b" and not np.can_cast(src, ftype, "safe"):
             info = np.iinfo(ftype)
             lo, hi = arr.min(), arr.max()
             if lo < info.min or hi > info.max:
@@ -161,6 +181,10 @@ class LogWriter:
         zstd level (default 1) or lz4 level (default 0).
     profile : str, optional
         Header profile (default ``ros2``).
+    workers : int, optional
+        Threads compressing chunks while the next ones are assembled (default 2; 0 compresses
+        in the calling thread). Chunks are still written in order: the bytes are the same for
+        any value.
 
     Examples
     --------
@@ -182,6 +206,7 @@ class LogWriter:
         compression: str = "zstd",
         compression_level: int | None = None,
         profile: str = "ros2",
+        workers: int = 2,
     ) -> None:
         if compression not in COMPRESSIONS:
             raise ValueError(f"unknown chunk compression {compression!r}; expected one of {COMPRESSIONS}")
@@ -213,6 +238,10 @@ class LogWriter:
         self._start_time: int | None = None
         self._last_time = 0
         self._layout: _RowLayout | None = None
+        self._buffer: _ChunkBuffer | None = None
+        self._pending: deque[tuple[Future, _ChunkBuffer]] = deque()
+        self._workers = max(0, int(workers))
+        self._executor = ThreadPoolExecutor(self._workers, thread_name_prefix="servo-log-zstd") if self._workers else None
         try:
             self._emit(MAGIC)
             self._emit(HeaderRecord(profile, _default_library() if library is None else library).encode())
@@ -242,6 +271,8 @@ class LogWriter:
             return
         try:
             self._flush_chunk()
+            while self._pending:
+                self._drain()
             self._finish()
             self._file.flush()
             os.fsync(self._file.fileno())
@@ -250,14 +281,23 @@ class LogWriter:
         except BaseException:
             self.abort()
             raise
+        finally:
+            self._stop_executor()
         self._finalizer.detach()
         self._closed = True
 
     def abort(self) -> None:
         """Discard everything written: remove the temporary file, keep any previous ``path``."""
         self._closed = True
-        self._layout = None
+        self._layout = self._buffer = None
+        self._pending.clear()
+        self._stop_executor()
         self._finalizer()
+
+    def _stop_executor(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
 
     # ------------------------------------------------------------------ definitions
 
@@ -358,13 +398,15 @@ class LogWriter:
         if layout is None or layout.channel_ids != ids:
             self._flush_chunk()
             layout = self._layout = _RowLayout([self._channels[i] for i in ids], self._chunk_size)
+            self._buffer = layout.take_buffer()
         done = 0
         while done < n:
-            a = layout.fill
+            buffer = self._buffer
+            a = buffer.fill
             k = min(n - done, layout.rows - a)
             t = times[done : done + k]
-            layout.times[a : a + k] = t
-            for views, cid in zip(layout.views, ids):
+            buffer.times[a : a + k] = t
+            for views, cid in zip(buffer.views, ids):
                 ch = self._channels[cid]
                 views["seq"][a : a + k] = layout.seq_ramp[:k] + np.uint32(ch.message_count & 0xFFFFFFFF)
                 views["lt"][a : a + k] = t
@@ -372,10 +414,11 @@ class LogWriter:
                 for fname, col in columns[cid].items():
                     views[fname][a : a + k] = col[done : done + k]
                 ch.message_count += k
-            layout.fill += k
+            buffer.fill += k
             done += k
-            if layout.fill == layout.rows:
+            if buffer.fill == layout.rows:
                 self._flush_chunk()
+                self._buffer = layout.take_buffer()
         self._last_time = int(times[-1])
         if self._start_time is None:
             self._start_time = int(times[0])
@@ -401,16 +444,30 @@ class LogWriter:
         return ChannelRecord(ch.id, ch.schema_id, ch.topic, MESSAGE_ENCODING, ch.metadata)
 
     def _flush_chunk(self) -> None:
-        layout = self._layout
-        if layout is None or layout.fill == 0:
+        """Hand the rows assembled so far to compression (and write the previous chunk)."""
+        buffer = self._buffer
+        if buffer is None or buffer.fill == 0:
             return
-        rows = layout.fill
-        raw = layout.bytes[: rows * layout.row_size]
-        times = layout.times[:rows]
-        compressed = self._compress(raw)
-        header = ChunkHeader(
-            int(times[0]), int(times[-1]), raw.nbytes, zlib.crc32(raw), self._compression, len(compressed)
-        )
+        raw = buffer.bytes[: buffer.fill * buffer.layout.row_size]
+        if self._executor is None:
+            done: Future = Future()
+            done.set_result(_compress_job(self._compress, raw))
+        else:
+            done = self._executor.submit(_compress_job, self._compress, raw)
+        self._pending.append((done, buffer))
+        self._buffer = None
+        while len(self._pending) > self._workers:
+            self._drain()
+
+    def _drain(self) -> None:
+        """Write the oldest chunk handed to compression, with its message indexes."""
+        future, buffer = self._pending.popleft()
+        compressed, crc = future.result()
+        layout = buffer.layout
+        rows = buffer.fill
+        times = buffer.times[:rows]
+        size = rows * layout.row_size
+        header = ChunkHeader(int(times[0]), int(times[-1]), size, crc, self._compression, len(compressed))
         chunk_start = self._offset
         self._emit(header.encode())
         self._emit(compressed)
@@ -440,10 +497,11 @@ class LogWriter:
                 len(index),
                 self._compression,
                 len(compressed),
-                raw.nbytes,
+                size,
             )
         )
-        layout.fill = 0
+        buffer.fill = 0
+        layout.spare.append(buffer)
 
     def _finish(self) -> None:
         data_end = encode_data_end(self._data_crc)

@@ -10,12 +10,13 @@
 /// Discretisation: the observer is linear, z' = A z + B_v x2 + B_u u with
 /// A = [[-beta1, -1/b], [b beta2, 0]] (double eigenvalue -p), so it is discretised exactly for
 /// the voltage held over each sample (ZOH) and the velocity linear between samples (FOH):
-/// Phi = exp(A dt) = e^{-p dt} (I + (A + p I) dt), with the input matrices from
-/// M = int_0^dt e^{A s} ds and Q = int_0^dt s e^{A s} ds (closed forms, computed once in double).
+/// Phi = exp(A dt) = e^{-p dt} (I + (A + p I) dt), input matrices from M = int_0^dt e^{A s} ds
+/// and Q = int_0^dt s e^{A s} ds (double_pole.hpp), computed once in double.
 /// Discrete error poles are exp(-p dt) (double). Requires p dt <= 1.
 
 #include <Eigen/Core>
 
+#include "double_pole.hpp"
 #include "model.hpp"
 #include "sample.hpp"
 
@@ -54,23 +55,19 @@ class Eso {
     const double dt = static_cast<double>(prm.dt);
     const double beta1 = 2.0 * p;
     const double beta2 = p * p;
-    // N = A + p I is nilpotent (N^2 = 0), so exp(A s) = e^{-p s} (I + N s), M = g0 I + g1 N,
-    // Q = g1 I + g2 N with g_m = int_0^dt s^m e^{-p s} ds.
-    const double n11 = p - beta1, n12 = -1.0 / b, n21 = b * beta2, n22 = p;
-    const double e = std::exp(-p * dt);
-    const double g0 = moment(0, p, dt), g1 = moment(1, p, dt), g2 = moment(2, p, dt);
-    const double phi[2][2] = {{e * (1.0 + n11 * dt), e * n12 * dt}, {e * n21 * dt, e * (1.0 + n22 * dt)}};
-    const double m[2][2] = {{g0 + g1 * n11, g1 * n12}, {g1 * n21, g0 + g1 * n22}};
-    const double q[2][2] = {{g1 + g2 * n11, g2 * n12}, {g2 * n21, g1 + g2 * n22}};
+    // A = [[-beta1, -1/b], [b beta2, 0]]; N = A + p I.
+    const double n[2][2] = {{p - beta1, -1.0 / b}, {b * beta2, p}};
+    const DoublePoleDiscretisation d = DoublePoleDiscretisation::make(n, p, dt);
     const double bv[2] = {a / b + beta1, -b * beta2};  // velocity column of B
     const double bu[2] = {1.0 / b, 0.0};               // voltage column of B
+    double vp[2], vc[2], vu[2];
+    d.ramp(bv, vp, vc);
+    d.held(bu, vu);
     for (int i = 0; i < 2; ++i) {
-      for (int j = 0; j < 2; ++j) transition_(i, j) = static_cast<Scalar>(phi[i][j]);
-      const double qv = (q[i][0] * bv[0] + q[i][1] * bv[1]) / dt;
-      const double mv = m[i][0] * bv[0] + m[i][1] * bv[1];
-      velocity_previous_(i) = static_cast<Scalar>(qv);
-      velocity_current_(i) = static_cast<Scalar>(mv - qv);
-      voltage_(i) = static_cast<Scalar>(m[i][0] * bu[0] + m[i][1] * bu[1]);
+      for (int j = 0; j < 2; ++j) transition_(i, j) = static_cast<Scalar>(d.phi[i][j]);
+      velocity_previous_(i) = static_cast<Scalar>(vp[i]);
+      velocity_current_(i) = static_cast<Scalar>(vc[i]);
+      voltage_(i) = static_cast<Scalar>(vu[i]);
     }
     reset();
     return s;
@@ -96,20 +93,6 @@ class Eso {
   const Params& params() const noexcept { return params_; }
 
  private:
-  // g_m = int_0^dt s^m e^{-p s} ds = dt^{m+1} sum_j (-p dt)^j / (j! (m + j + 1)); p dt <= 1, so
-  // 24 terms reach double precision without the cancellation of the closed forms.
-  static double moment(int m, double p, double dt) noexcept {
-    const double x = p * dt;
-    double term = 1.0, sum = 0.0;
-    for (int j = 0; j < 24; ++j) {
-      sum += term / static_cast<double>(m + j + 1);
-      term *= -x / static_cast<double>(j + 1);
-    }
-    double scale = dt;
-    for (int i = 0; i < m; ++i) scale *= dt;
-    return scale * sum;
-  }
-
   Params params_{};
   Matrix2 transition_{Matrix2::Zero()};
   Vector2 velocity_previous_{Vector2::Zero()};

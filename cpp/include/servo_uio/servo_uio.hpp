@@ -13,3 +13,4 @@
 #include "smo.hpp"
 #include "status.hpp"
 #include "uio.hpp"
+#include "uio_position.hpp"

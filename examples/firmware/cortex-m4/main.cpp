@@ -1,0 +1,290 @@
+/// @file main.cpp
+/// @brief The drive-10khz scenario in float, as a drive firmware would run it: parameters
+/// validated once at start-up, then one `step` per 100 us sample with no allocation, for
+/// 20000 samples (2 s). The same source is built for the Cortex-M4F (run under QEMU, output
+/// over semihosting) and for the host; run.sh compares the two outputs.
+///
+/// Three runs:
+/// 1. drive-10khz with `servo_uio::ClosedLoop<float>` (plant, encoder, the four estimators,
+///    controller; the UIO compensates);
+/// 2. the same, the plant driven by an ISR-shaped controller built from the parts a firmware
+///    links: Encoder + Uio/Eso/Ndo/Smo + TrackingController, `u_prev` carried between samples.
+///    It must give run 1's bits: the ISR is exactly what ClosedLoop does for one sample;
+/// 3. the ISR on a point-to-point move whose simulated world needs no libm result, so that
+///    the MCU and the host must agree bit for bit even though newlib's and glibc's sinf, cosf,
+///    expf differ in the last bit (runs 1-2 call them in the plant and the reference).
+///
+/// Output: `name = value` lines (compared with the other platform), `#` lines (informative).
+
+#include <cstdint>
+#include <cstring>
+
+#include <servo_uio/servo_uio.hpp>
+
+#include "platform.hpp"
+#include "report.hpp"
+
+namespace {
+
+using Loop = servo_uio::ClosedLoop<float>;
+constexpr std::int64_t kSamples = 20000;  // 2 s at 10 kHz
+
+/// The drive-10khz scenario: 10 kHz sampling, 10 RK4 substeps, 0.1 um encoder, 250 V limit,
+/// the UIO compensating. Everything else at the defaults (docs/design.md).
+Loop::Params drive_10khz() noexcept {
+  Loop::Params p;
+  p.plant.dt = 1e-4f;
+  p.plant.substeps = 10;
+  p.measurement = servo_uio::Measurement::encoder;
+  p.encoder_resolution = 1e-7f;
+  p.voltage_limit = 250.0f;
+  p.compensation = servo_uio::EstimatorKind::uio;
+  return p;
+}
+
+/// What the 10 kHz control interrupt of a drive does, built from the headers a firmware links:
+/// the encoder difference, the four estimators (the UIO compensates; the others run alongside,
+/// as in ClosedLoop), the controller and the saturation. No allocation, no checks in `step`.
+class DriveIsr {
+ public:
+  explicit DriveIsr(const Loop::Params& p) noexcept
+      : encoder_(Loop::encoder_of(p)),
+        uio_(Loop::uio_of(p)),
+        eso_(Loop::eso_of(p)),
+        ndo_(Loop::ndo_of(p)),
+        smo_(Loop::smo_of(p)),
+        controller_(Loop::controller_of(p)),
+        limit_(p.voltage_limit) {
+    encoder_.reset(p.initial.position);
+  }
+
+  /// One sample at t_n: measure, estimate over the interval that ends now (with the voltage
+  /// held over it, u_prev), control, saturate; returns u_n, held until the next sample.
+  float step(float encoder_position, const servo_uio::ReferencePoint<float>& reference) noexcept {
+    const servo_uio::EncoderReading<float> m = encoder_.step(encoder_position);
+    const servo_uio::Sample<float> sample{m.position, m.velocity, u_prev_};
+    uio = uio_.step(sample);
+    eso = eso_.step(sample);
+    ndo = ndo_.step(sample);
+    smo = smo_.step(sample);
+    const servo_uio::ControlTerms<float> c = controller_.step(m.position, m.velocity, reference, uio);
+    const float u = c.command > limit_ ? limit_ : (c.command < -limit_ ? -limit_ : c.command);
+    u_prev_ = u;
+    tracking_error = c.tracking_error;
+    return u;
+  }
+
+  float uio{0.0f}, eso{0.0f}, ndo{0.0f}, smo{0.0f}, tracking_error{0.0f};
+
+ private:
+  servo_uio::Encoder<float> encoder_;
+  servo_uio::Uio<float> uio_;
+  servo_uio::Eso<float> eso_;
+  servo_uio::Ndo<float> ndo_;
+  servo_uio::Smo<float> smo_;
+  servo_uio::TrackingController<float> controller_;
+  float limit_;
+  float u_prev_{0.0f};
+};
+
+struct Summary {
+  std::uint64_t digest{0};
+  servo_uio::PlantState<float> final_state{};
+  float uio{0}, eso{0}, ndo{0}, smo{0}, voltage{0};
+  float rms_tracking_error{0};
+  float max_tracking_error{0};
+  float rms_uio_error{0};
+  bool finite{true};
+};
+
+float abs_of(float x) noexcept { return x < 0.0f ? -x : x; }
+
+/// Run 1: the library's closed loop.
+Summary run_closed_loop(const Loop::Params& p) noexcept {
+  Loop loop(p);
+  fw::Fnv1a64 hash;
+  Summary s;
+  float sum_e2 = 0.0f, sum_f2 = 0.0f;
+  for (std::int64_t n = 0; n < kSamples; ++n) {
+    const servo_uio::ClosedLoopRecord<float> r = loop.step();
+    hash.add(r.state.position);
+    hash.add(r.uio);
+    hash.add(r.voltage);
+    const float e = r.control.tracking_error;
+    const float ef = r.force.total - r.uio;
+    sum_e2 += e * e;
+    sum_f2 += ef * ef;
+    if (abs_of(e) > s.max_tracking_error) s.max_tracking_error = abs_of(e);
+    s.finite = s.finite && servo_uio::is_finite(r.voltage) && servo_uio::is_finite(r.uio);
+    s.uio = r.uio;
+    s.eso = r.eso;
+    s.ndo = r.ndo;
+    s.smo = r.smo;
+    s.voltage = r.voltage;
+  }
+  s.digest = hash.value();
+  s.final_state = loop.plant().state();
+  s.rms_tracking_error = std::sqrt(sum_e2 / static_cast<float>(kSamples));
+  s.rms_uio_error = std::sqrt(sum_f2 / static_cast<float>(kSamples));
+  return s;
+}
+
+/// Run 2: the same scenario, the plant (the "motor") driven by the ISR sample by sample.
+Summary run_isr(const Loop::Params& p) noexcept {
+  servo_uio::Plant<float> motor(p.plant);
+  motor.reset(p.initial);
+  DriveIsr isr(p);
+  fw::Fnv1a64 hash;
+  Summary s;
+  for (std::int64_t n = 0; n < kSamples; ++n) {
+    const float t = static_cast<float>(n) * p.plant.dt;
+    const float x1 = motor.state().position;
+    const float u = isr.step(x1, p.reference(t));  // the interrupt
+    hash.add(x1);
+    hash.add(isr.uio);
+    hash.add(u);
+    motor.step(u, t);  // the motor moves until the next interrupt
+    s.voltage = u;
+  }
+  s.digest = hash.value();
+  s.final_state = motor.state();
+  s.uio = isr.uio;
+  return s;
+}
+
+/// Quintic point-to-point move 0 -> A in T, then back to 0 in T: + - * only.
+servo_uio::ReferencePoint<float> quintic_move(float t) noexcept {
+  constexpr float A = 0.1f, T = 1.0f;
+  const bool back = t >= T;
+  const float tau = (back ? t - T : t) / T;
+  const float t2 = tau * tau, t3 = t2 * tau;
+  const float s = t3 * (10.0f - 15.0f * tau + 6.0f * t2);
+  const float ds = 30.0f * t2 * (1.0f - 2.0f * tau + t2) / T;
+  const float dds = 60.0f * tau * (1.0f - 3.0f * tau + 2.0f * t2) / (T * T);
+  const float sign = back ? -1.0f : 1.0f;
+  return {back ? A * (1.0f - s) : A * s, sign * A * ds, sign * A * dds};
+}
+
+/// Run 3: a scenario whose simulated world calls no libm function whose result matters, so
+/// that the host and the MCU must agree bit for bit (the core's float `step`s use + - * /
+/// only): the quintic move, Coulomb + viscous friction (f_s = f_c: the Stribeck exp term is
+/// multiplied by 0), no ripple, no sinusoidal load (amplitudes and frequencies 0), and a 30 N
+/// load step from 0.5 s to 1.5 s applied to the motor (it enters like -F in u). All four
+/// estimators are hashed.
+Summary run_move(const Loop::Params& base) noexcept {
+  Loop::Params p = base;
+  p.plant.disturbance.friction.static_level = 10.0f;
+  p.plant.disturbance.friction.coulomb_level = 10.0f;
+  p.plant.disturbance.ripple = {0.0f, 0.0f, 0.0f};
+  p.plant.disturbance.load = {0.0f, 0.0f, 0.0f};
+  servo_uio::Plant<float> motor(p.plant);
+  motor.reset(p.initial);
+  DriveIsr isr(p);
+  fw::Fnv1a64 hash;
+  Summary s;
+  float sum_e2 = 0.0f;
+  for (std::int64_t n = 0; n < kSamples; ++n) {
+    const float t = static_cast<float>(n) * p.plant.dt;
+    const float x1 = motor.state().position;
+    const float u = isr.step(x1, quintic_move(t));
+    hash.add(x1);
+    hash.add(u);
+    hash.add(isr.uio);
+    hash.add(isr.eso);
+    hash.add(isr.ndo);
+    hash.add(isr.smo);
+    sum_e2 += isr.tracking_error * isr.tracking_error;
+    if (abs_of(isr.tracking_error) > s.max_tracking_error) s.max_tracking_error = abs_of(isr.tracking_error);
+    const float load = (t >= 0.5f && t < 1.5f) ? 30.0f : 0.0f;
+    motor.step(u - load, t);
+    s.voltage = u;
+  }
+  s.digest = hash.value();
+  s.final_state = motor.state();
+  s.uio = isr.uio;
+  s.eso = isr.eso;
+  s.ndo = isr.ndo;
+  s.smo = isr.smo;
+  s.rms_tracking_error = std::sqrt(sum_e2 / static_cast<float>(kSamples));
+  return s;
+}
+
+void print_status(const char* what, const servo_uio::Status& st) noexcept {
+  fw::Line l;
+  l.text(what).text(st ? "ok" : "invalid ");
+  if (!st) l.text(st.parameter).text(" (").text(st.requirement).text(")");
+  l.print();
+}
+
+}  // namespace
+
+int main() {
+  fw::write("# servo_uio firmware demo: drive-10khz in float, 20000 samples at 10 kHz\n");
+#if defined(__arm__)
+  fw::write("# platform: arm-none-eabi (Cortex-M4F), newlib libm\n");
+#else
+  fw::write("# platform: host\n");
+#endif
+
+  // Start-up: validate once; `step` never checks.
+  const Loop::Params params = drive_10khz();
+  const servo_uio::Status status = Loop::validate(params);
+  print_status("params = ", status);
+  if (!status) return 2;
+
+  // The validation names the offending parameter (self-test with a bad filter constant).
+  Loop::Params bad = params;
+  bad.k = 0.0f;
+  const servo_uio::Status rejected = Loop::validate(bad);
+  print_status("self_test.k0 = ", rejected);
+  if (rejected || std::strcmp(rejected.parameter, "k") != 0) return 2;
+
+  const Summary a = run_closed_loop(params);
+  const Summary b = run_isr(params);
+  const Summary c = run_move(params);
+
+  fw::Line l;
+  l.text("samples = ").dec(kSamples).print();
+  l.text("digest.closed_loop = ").hex(a.digest, 16).print();
+  l.text("digest.isr = ").hex(b.digest, 16).print();
+  l.value("final.position", a.final_state.position).print();
+  l.value("final.velocity", a.final_state.velocity).print();
+  l.value("final.voltage", a.voltage).print();
+  l.value("final.uio", a.uio).print();
+  l.value("final.eso", a.eso).print();
+  l.value("final.ndo", a.ndo).print();
+  l.value("final.smo", a.smo).print();
+  l.value("rms.tracking_error", a.rms_tracking_error).print();
+  l.value("max.tracking_error", a.max_tracking_error).print();
+  l.value("rms.uio_error", a.rms_uio_error).print();
+  l.text("digest.move = ").hex(c.digest, 16).print();
+  l.value("move.final.position", c.final_state.position).print();
+  l.value("move.final.voltage", c.voltage).print();
+  l.value("move.final.uio", c.uio).print();
+  l.value("move.final.eso", c.eso).print();
+  l.value("move.final.ndo", c.ndo).print();
+  l.value("move.final.smo", c.smo).print();
+  l.value("move.rms.tracking_error", c.rms_tracking_error).print();
+  l.value("move.max.tracking_error", c.max_tracking_error).print();
+  l.text("# sizeof ClosedLoop<float> = ").dec(static_cast<std::int64_t>(sizeof(Loop))).print();
+  l.text("# sizeof DriveIsr (encoder, 4 estimators, controller) = ").dec(static_cast<std::int64_t>(sizeof(DriveIsr))).print();
+  const unsigned long stack = fw::stack_used();
+  if (stack != 0) l.text("# stack high-water mark = ").dec(static_cast<std::int64_t>(stack)).text(" bytes").print();
+
+  // Self-checks (the exit status): the ISR is the closed loop, bit for bit; the loop tracks.
+  int failures = 0;
+  if (a.digest != b.digest || fw::bits(a.final_state.position) != fw::bits(b.final_state.position)) {
+    fw::write("check: FAIL isr digest differs from the closed loop\n");
+    ++failures;
+  }
+  if (!a.finite) {
+    fw::write("check: FAIL non-finite voltage or estimate\n");
+    ++failures;
+  }
+  if (!(a.rms_tracking_error < 1e-3f) || !(a.rms_uio_error < 5.0f) || !(c.max_tracking_error < 1e-3f)) {
+    fw::write("check: FAIL tracking or estimation error out of bounds\n");
+    ++failures;
+  }
+  fw::write(failures == 0 ? "result = PASS\n" : "result = FAIL\n");
+  return failures == 0 ? 0 : 1;
+}

@@ -1,0 +1,103 @@
+"""``servo-cli import``: recorded drive data (.mat or CSV) -> this project's MCAP log."""
+from __future__ import annotations
+
+import click
+
+from ..importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
+from ..outputs import check_output
+
+_PARAMETER_UNITS = {name: doc for name, doc in ESTIMATOR_KEYS.items()}
+
+
+def _parameter_options(func):
+    for name in reversed(list(ESTIMATOR_KEYS)):
+        flag = "--" + name.replace("_", "-")
+        func = click.option(flag, name, type=float, default=None,
+                            help=f"{_PARAMETER_UNITS[name][0].upper()}{_PARAMETER_UNITS[name][1:]}; recorded for replay.")(func)
+    return func
+
+
+@click.command(
+    "import",
+    epilog="""\b
+Examples:
+  servo-cli import DATA_EMPS.mat --emps -o logs/emps.mcap
+  servo-cli import run.mat --time t --position x --voltage u --voltage-gain 1 -o run.mcap
+  servo-cli import run.csv --time time_s --position pos_mm --position-scale 1e-3 \\
+      --voltage u_V --a -123 --b 0.69 -o run.mcap
+
+\b
+The log has one topic, /drive (servo_uio/msg/DriveSample): position [m] = the recorded
+position x --position-scale; voltage = the recorded input as recorded (the plant input is
+--voltage-gain x voltage; the gain is kept in the metadata); encoder_counts = 0 unless
+--counts or --encoder-resolution is given. log_time = round((t - t0) 1e9) ns.
+.mat files (MATLAB v4-v7, needs scipy) default to the EMPS names t, qm, vir and the gain
+variable gtau; CSV files need --time, --position and --voltage (header names).
+--emps sets the EMPS names, its published plant (b = M = 95.1089 kg, a = -Fv = -203.5034),
+the estimator parameters of docs/emps.md and the attribution; other options override it.""",
+)
+@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True, help="MCAP log to write.")
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+@click.option("--format", "kind", type=click.Choice(["auto", "mat", "csv"]), default="auto", show_default=True,
+              help="Input format (auto: .mat is MATLAB, anything else CSV).")
+@click.option("--emps", is_flag=True, help="EMPS benchmark preset (names, published parameters, attribution).")
+@click.option("--time", "time_name", default=None, help="Time variable/column [s] (.mat default: t).")
+@click.option("--position", "position_name", default=None, help="Position variable/column (.mat default: qm).")
+@click.option("--voltage", "voltage_name", default=None, help="Voltage variable/column (.mat default: vir).")
+@click.option("--counts", "counts_name", default=None, help="Integer encoder counts variable/column (optional).")
+@click.option("--gain-var", default=None,
+              help="Scalar .mat variable holding the voltage gain (default: gtau; 'none' for a gain of 1).")
+@click.option("--voltage-gain", type=float, default=None,
+              help="Plant input per unit of the recorded voltage, e.g. N/V (overrides --gain-var; CSV default 1).")
+@click.option("--position-scale", type=float, default=None,
+              help="Metres per unit of the recorded position (default 1; applied on import).")
+@click.option("--encoder-resolution", type=float, default=None,
+              help="Metres per encoder count: fill encoder_counts = round(position / resolution).")
+@click.option("--delimiter", default=None, help="CSV delimiter (default: detected; ' ' for whitespace).")
+@click.option("--attribution", default=None, help="Where the data comes from (kept in the metadata).")
+@_parameter_options
+def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name,
+                   gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, attribution, **params):
+    """Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for replay."""
+    if kind == "auto":
+        kind = "mat" if file.lower().endswith(".mat") else "csv"
+    if emps and kind != "mat":
+        raise click.UsageError("--emps reads the EMPS .mat file (DATA_EMPS.mat); for a CSV give the options instead")
+    names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name}
+    if kind == "csv":
+        if gain_var is not None:
+            raise click.UsageError("--gain-var names a .mat variable; for a CSV give --voltage-gain")
+        missing = [f"--{role}" for role in ("time", "position", "voltage") if names[role] is None]
+        if missing:
+            raise click.UsageError(f"a CSV import needs {', '.join(missing)} (the header names of the columns)")
+    elif delimiter is not None:
+        raise click.UsageError("--delimiter applies to CSV files only")
+    check_output(output, force=force, inputs=(file,))
+    options: dict = {}
+    if emps:
+        options.update(EMPS)
+    given = {
+        "position_scale": position_scale, "encoder_resolution": encoder_resolution,
+        "attribution": attribution, **params,
+    }
+    options.update({key: value for key, value in given.items() if value is not None})
+    if kind == "mat":
+        options.update({f"{role}_var": name for role, name in names.items() if name is not None})
+        if gain_var is not None:
+            options["gain_var"] = None if gain_var.lower() == "none" else gain_var
+        if voltage_gain is not None:
+            options["voltage_gain"] = voltage_gain
+        result = import_mat(file, output, **options)
+    else:
+        options.update({f"{role}_column": name for role, name in names.items() if name is not None})
+        if voltage_gain is not None:
+            options["voltage_gain"] = voltage_gain
+        if delimiter is not None:
+            options["delimiter"] = delimiter
+        result = import_csv(file, output, **options)
+    meta = result.metadata
+    click.echo(
+        f"wrote {result.output}: {result.samples} samples at {1 / result.sample_time:g} Hz "
+        f"({result.duration:g} s) from {meta['source_file']}, voltage gain {meta['voltage_gain']}"
+    )

@@ -1,0 +1,101 @@
+"""``servo-cli replay``: a recorded log's position and voltage through any estimator, offline."""
+from __future__ import annotations
+
+import json
+
+import click
+
+from ..outputs import check_output
+from ..progress import Progress
+from ..replay import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
+from ..replay_output import output_kind
+
+
+def _estimators(value: str) -> tuple[str, ...]:
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    if names == ["all"]:
+        return ESTIMATORS
+    bad = [n for n in names if n not in ESTIMATORS]
+    if bad or not names:
+        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose uio, eso, ndo, smo, all (or a comma list)")
+    return tuple(dict.fromkeys(names))
+
+
+@click.command(epilog="""\b
+Examples:
+  servo-cli replay drive.mcap --estimator uio
+  servo-cli replay logs/emps.mcap --estimator uio -o emps_uio.csv
+  servo-cli replay bag.mcap --position /joint_states:position[0] --voltage /motor/voltage:data \\
+      --position-scale 1e-6 --a -123 --b 0.69 --k 1e-3 --estimator uio -o est.mcap
+
+\b
+Logs written by servo-cli need no options: topics and parameters come from the log's metadata;
+the options override them. Output by extension: .mcap or .csv (time, log_time_ns, one column
+per estimator).""")
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("--estimator", "estimator", default="all", show_default=True,
+              help="uio, eso, ndo, smo, all, or a comma-separated list.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write the estimates to OUT.mcap or OUT.csv (default: summary only).")
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+@click.option("--position", "position", metavar="TOPIC:FIELD", default=None,
+              help="Position signal, e.g. /joint_states:position[0] (default: from the log's metadata).")
+@click.option("--voltage", "voltage", metavar="TOPIC:FIELD", default=None,
+              help="Voltage signal, e.g. /motor/voltage:data (default: from the log's metadata).")
+@click.option("--truth", "truth", metavar="TOPIC:FIELD", default=None,
+              help="True F, to score the estimates (default: the log's truth topic, if any).")
+@click.option("--position-scale", type=float, default=None, help="Metres per logged unit (e.g. per encoder count).")
+@click.option("--voltage-gain", type=float, default=None, help="The plant's input is G times the logged voltage.")
+@click.option("--a", "a", type=float, default=None, help="Plant a [N s/m].")
+@click.option("--b", "b", type=float, default=None, help="Plant b, the moving mass [kg].")
+@click.option("--k", "k", type=float, default=None, help="UIO filter constant [s].")
+@click.option("--p", "p", type=float, default=None, help="ESO pole [rad/s].")
+@click.option("--L", "L", type=float, default=None, help="NDO gain [1/s].")
+@click.option("--sigma", "sigma", type=float, default=None, help="SMO switching gain [N].")
+@click.option("--smo-k", "smo_k", type=float, default=None, help="SMO filter constant [s] (default k).")
+@click.option("--uio-form", type=click.Choice(UIO_FORMS), default="position", show_default=True,
+              help="UIO from the position (second-order filters) or from the differenced velocity (5).")
+@click.option("--t-min", type=float, default=0.1, show_default=True, help="Metrics window start [s].")
+@click.option("--pair-tolerance", type=float, default=None,
+              help="Max time between paired position and voltage samples [s] (default dt/4).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+def replay_command(log, estimator, output, force, position, voltage, truth, position_scale, voltage_gain,
+                   a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, as_json, quiet):
+    """Replay a recorded log's position and voltage through the estimators."""
+    estimators = _estimators(estimator)
+    if output is not None:
+        output_kind(output)
+        check_output(output, force=force, inputs=(log,))
+    options = ReplayOptions(
+        estimators=estimators, position=position, voltage=voltage, truth=truth,
+        position_scale=position_scale, voltage_gain=voltage_gain,
+        parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
+        uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
+    )
+    bar = Progress(1000, "replay", enabled=not quiet and not as_json)
+    try:
+        result = replay(log, options, output=output, on_progress=lambda f: bar.update(int(f * 1000)))
+    finally:
+        bar.close()
+    if as_json:
+        click.echo(json.dumps(result.as_dict()))
+        return
+    click.echo(f"{result.source}: {result.samples} samples at {result.rate_hz:.6g} Hz ({result.duration:.6g} s)")
+    click.echo(f"position {result.position}, voltage {result.voltage}")
+    click.echo(f"estimators {', '.join(result.estimators)} (UIO from the {result.uio_form})")
+    if result.gaps:
+        missing = sum(g.missing for g in result.gaps)
+        first = ", ".join(f"{g.time:.6g} s (+{g.missing})" for g in result.gaps[:5])
+        click.echo(f"gaps: {len(result.gaps)} ({missing} samples missing; estimators restarted after each): {first}")
+    if result.irregular_intervals:
+        click.echo(f"irregular intervals (off dt by > 10 %): {result.irregular_intervals}")
+    if result.dropped_unpaired:
+        click.echo(f"unpaired samples dropped at the ends: {result.dropped_unpaired}")
+    if result.metrics:
+        click.echo(f"against the true F ({result.truth}), t >= {t_min:g} s:")
+        click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")
+        for name, m in result.metrics.items():
+            click.echo(f"{name:<10} {m['rms']:>18.4f} {m['max']:>18.4f}")
+    if result.output:
+        click.echo(f"wrote {result.output}")

@@ -1,0 +1,172 @@
+"""What ``servo-cli simulate`` writes: the closed loop's signals as MCAP topics (docs/log-format.md)."""
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from .log import LogReader, LogWriter, topics
+from .scenario import Scenario
+
+#: Version of the log layout (topics, schemas, metadata keys).
+FORMAT_VERSION = "1"
+
+# topic -> {field: signal name in a ClosedLoop.run() block}
+_SIGNALS: dict[str, dict[str, str]] = {
+    topics.DRIVE_TOPIC: {"encoder_counts": "encoder_counts", "position": "measured_position", "voltage": "voltage"},
+    topics.TRUTH_STATE_TOPIC: {"position": "position", "velocity": "velocity"},
+    topics.TRUTH_FORCE_TOPIC: {"total": "force", "friction": "friction", "ripple": "ripple", "load": "load"},
+    topics.REFERENCE_TOPIC: {
+        "position": "reference_position",
+        "velocity": "reference_velocity",
+        "acceleration": "reference_acceleration",
+    },
+    **{topics.estimate_topic(name): {"force": name} for name in topics.ESTIMATORS},
+    topics.CONTROL_TOPIC: {
+        "tracking_error": "tracking_error",
+        "sliding_variable": "sliding_variable",
+        "feedback": "feedback",
+        "compensation": "compensation",
+        "damping": "damping",
+        "feedforward": "feedforward",
+        "command": "command",
+        "voltage": "voltage",
+    },
+}
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)  # 'inf', '-inf', 'nan': JSON has no such numbers
+    return v
+
+
+def parameters_json(scenario: Scenario) -> str:
+    """The scenario as canonical JSON (sorted keys; non-finite floats as strings)."""
+    return json.dumps({k: _json_value(v) for k, v in scenario.as_dict().items()}, sort_keys=True)
+
+
+def scenario_from_json(text: str) -> Scenario:
+    """Inverse of :func:`parameters_json`."""
+    data = json.loads(text)
+    name = data.pop("name", "custom")
+    return Scenario.from_mapping(data, Scenario(name=name))
+
+
+def log_metadata(scenario: Scenario) -> dict[str, str]:
+    """The ``servo_uio`` metadata record of a simulation log."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "source": "simulate",
+        "scenario": scenario.name,
+        "parameters": parameters_json(scenario),
+        "sample_time": repr(float(scenario.dt)),
+        "position_topic": f"{topics.DRIVE_TOPIC}:position",
+        "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage",
+        "voltage_convention": "applied from this sample's time on (zero-order hold)",
+        "truth_topic": f"{topics.TRUTH_FORCE_TOPIC}:total",
+        "a": repr(float(scenario.a)),
+        "b": repr(float(scenario.b)),
+        "k": repr(float(scenario.k)),
+        "p": repr(float(scenario.p)),
+        "L": repr(float(scenario.L)),
+        "sigma": repr(float(scenario.sigma)),
+        "smo_k": repr(float(scenario.smo_k)),
+        "voltage_gain": "1.0",
+        "position_scale": "1.0",
+    }
+
+
+def sample_times_ns(index: np.ndarray, dt: float) -> np.ndarray:
+    """``round(n dt 1e9)`` as int64 nanoseconds."""
+    return np.rint(index.astype(np.float64) * (dt * 1e9)).astype(np.int64)
+
+
+class SimulationLog:
+    """Streams closed-loop blocks into an MCAP log (atomic: nothing appears until ``close``)."""
+
+    def __init__(self, path: str | os.PathLike[str], scenario: Scenario, library: str | None = None) -> None:
+        self.scenario = scenario
+        self._writer = LogWriter(path, library=library)
+        self._ids = {topic: self._writer.add_channel(topic, schema) for topic, schema in topics.TOPIC_SCHEMAS.items()}
+        self._writer.add_metadata(topics.METADATA_NAME, log_metadata(scenario))
+
+    def write_block(self, block: dict[str, np.ndarray]) -> None:
+        times = sample_times_ns(block["index"], self.scenario.dt)
+        data = {
+            self._ids[topic]: {fieldname: block[signal] for fieldname, signal in fields.items()}
+            for topic, fields in _SIGNALS.items()
+        }
+        self._writer.write(times, data)
+
+    def close(self) -> None:
+        self._writer.close()
+
+    def abort(self) -> None:
+        self._writer.abort()
+
+    def __enter__(self) -> "SimulationLog":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def read_simulation_log(path: str | os.PathLike[str]) -> tuple[Scenario | None, dict[str, np.ndarray]]:
+    """Reads a whole simulation log back into the signal names of :class:`SimulationResult`."""
+    with LogReader(path) as reader:
+        meta = reader.metadata.get(topics.METADATA_NAME, {})
+        scenario = scenario_from_json(meta["parameters"]) if "parameters" in meta else None
+        wanted = [t for t in _SIGNALS if t in reader.topics]
+        data = reader.read_all(wanted)
+    signals: dict[str, np.ndarray] = {}
+    for topic in wanted:
+        for fieldname, signal in _SIGNALS[topic].items():
+            signals.setdefault(signal, data[topic][fieldname])
+        signals.setdefault("log_time", data[topic]["log_time"])
+    if "log_time" in signals:
+        signals["time"] = (signals["log_time"] - signals["log_time"][0]) * 1e-9
+    return scenario, signals
+
+
+def simulate_to_log(
+    scenario: Scenario,
+    path: str | os.PathLike[str] | None,
+    *,
+    on_progress: Callable[[int], None] | None = None,
+    library: str | None = None,
+):
+    """Runs ``scenario`` in C++ and streams every block to an MCAP log at ``path`` (if given).
+
+    Returns the :class:`~servo_cli.simulation.SimulationResult` (all signals kept, for metrics
+    and plots). The log is written atomically: a failure leaves no partial file.
+    """
+    from .simulation import simulate
+
+    scenario.validate()
+    log = SimulationLog(path, scenario, library) if path is not None else None
+    done = 0
+
+    def on_block(block: dict[str, np.ndarray]) -> None:
+        nonlocal done
+        if log is not None:
+            log.write_block(block)
+        done += len(block["index"])
+        if on_progress is not None:
+            on_progress(done)
+
+    try:
+        result = simulate(scenario, on_block=on_block)
+    except BaseException:
+        if log is not None:
+            log.abort()
+        raise
+    if log is not None:
+        log.close()
+    return result

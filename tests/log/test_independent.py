@@ -1,0 +1,122 @@
+"""The written files, read by independent implementations: foxglove mcap (+ mcap_ros2
+decoders), rosbags, and ``pymcap-cli doctor``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import write_log
+from mcap.reader import NonSeekingReader, SeekingReader, make_reader
+
+from servo_cli.log import LogReader
+
+
+def _factories():
+    out = []
+    for module in ("mcap_ros2.decoder", "mcap_ros2_support_fast.decoder"):
+        try:
+            out.append(pytest.param(__import__(module, fromlist=["DecoderFactory"]).DecoderFactory, id=module))
+        except ImportError:
+            out.append(pytest.param(None, id=module, marks=pytest.mark.skip(reason=f"{module} not installed")))
+    return out
+
+
+def _expected_rows(log):
+    """(topic, time, {field: value}) in file order: sample by sample, channels in id order."""
+    for i, t in enumerate(log.times):
+        for topic, cols in log.data.items():
+            yield topic, int(t), {k: v[i] for k, v in cols.items()}
+
+
+@pytest.mark.parametrize("factory", _factories())
+def test_foxglove_reader_decodes_every_message(small_log, factory):
+    with open(small_log.path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[factory()])
+        assert isinstance(reader, SeekingReader)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 4 * small_log.times.size
+        assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 10
+        assert reader.get_header().profile == "ros2"
+        assert {m.name: m.metadata for m in reader.iter_metadata()} == {
+            name: values for name, values in LogReader(small_log.path).metadata.items()
+        }
+        expected = _expected_rows(small_log)
+        count = 0
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            topic, t, values = next(expected)
+            assert (channel.topic, message.log_time, message.publish_time) == (topic, t, t)
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            for name, value in values.items():
+                got = getattr(decoded, name)
+                assert got == value or (np.isnan(value) and np.isnan(got)), (topic, name, t)
+            count += 1
+    assert count == 4 * small_log.times.size
+
+
+def test_foxglove_stream_reader_checks_data_and_chunk_crcs(small_log):
+    """The non-seeking reader walks the whole file and validates DataEnd and chunk CRCs."""
+    with open(small_log.path, "rb") as f:
+        reader = NonSeekingReader(f, validate_crcs=True)
+        n = sum(1 for _ in reader.iter_messages())
+    assert n == 4 * small_log.times.size
+
+
+def test_rosbags_anyreader_deserializes_every_message(small_log):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([Path(small_log.path)]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert list(conns) == list(small_log.data)
+        for topic, conn in conns.items():
+            assert conn.msgtype == small_log.schemas[topic].name
+            assert conn.msgcount == small_log.times.size
+        expected = {topic: 0 for topic in conns}
+        for conn, timestamp, raw in reader.messages():
+            i = expected[conn.topic]
+            msg = reader.deserialize(raw, conn.msgtype)
+            assert timestamp == small_log.times[i]
+            for name, values in small_log.data[conn.topic].items():
+                assert getattr(msg, name) == values[i], (conn.topic, name, i)
+            expected[conn.topic] += 1
+    assert all(n == small_log.times.size for n in expected.values())
+
+
+def _doctor(path: Path) -> list[dict]:
+    exe = shutil.which("pymcap-cli")
+    cmd = [exe] if exe else [sys.executable, "-c", "import sys; from pymcap_cli.cli import main; sys.exit(main())"]
+    if not exe:
+        pytest.importorskip("pymcap_cli")
+    proc = subprocess.run([*cmd, "doctor", "--format", "jsonl", str(path)], capture_output=True, text=True, timeout=120)
+    lines = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert lines and lines[-1]["type"] == "summary", (proc.stdout, proc.stderr)
+    return lines
+
+
+def test_pymcap_doctor_reports_no_errors_or_warnings(tmp_path):
+    log = write_log(tmp_path / "doctor.mcap", 5_000, chunk_size=128 * 1024)
+    lines = _doctor(log.path)
+    summary = lines[-1]
+    problems = [x for x in lines[:-1] if x["severity"] in ("error", "warning")]
+    assert problems == []
+    assert (summary["errors"], summary["warnings"]) == (0, 0)
+    assert summary["messages"] == 4 * 5_000 and summary["complete"]
+    # only the advisory "no attachments" is expected
+    assert {x["code"] for x in lines[:-1]} <= {"NO_ATTACHMENTS"}
+
+
+def test_pymcap_doctor_check_can_fail(tmp_path):
+    """The doctor parsing above is not vacuous: a flipped byte in a chunk is reported."""
+    log = write_log(tmp_path / "broken.mcap", 2_000, compression="")
+    data = bytearray(log.path.read_bytes())
+    with LogReader(log.path) as reader:
+        chunk_at = reader._segments[0].offset
+    data[chunk_at + 200] ^= 0xFF
+    log.path.write_bytes(bytes(data))
+    summary = _doctor(log.path)[-1]
+    assert summary["errors"] > 0
