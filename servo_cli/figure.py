@@ -56,13 +56,18 @@ def plot_fig1(signals: Mapping[str, np.ndarray], path: str | os.PathLike[str], *
     b.plot(t[::stride], F[::stride], "k", lw=1.5, label="F")
     window = (t >= lo) & (t <= hi)
     c.plot(t[window], F[window], "k", lw=1.5, label="F")
-    for name in ESTIMATORS:
+    # Drawn SMO first and the UIO last, so the chattering SMO does not hide the others.
+    colors = {"uio": "tab:blue", "eso": "tab:orange", "ndo": "tab:green", "smo": "tab:red"}
+    for name in reversed(ESTIMATORS):
         if name not in signals:
             continue
         est = np.asarray(signals[name])
-        b.plot(t[::stride], est[::stride], lw=0.8, label=_LABELS[name])
-        c.plot(t[window], est[window], lw=0.9, label=_LABELS[name])
-        d.plot(t[::stride], (F - est)[::stride], lw=0.8, label=_LABELS[name])
+        style = {"lw": 0.8, "color": colors[name], "label": _LABELS[name], "alpha": 0.6 if name == "smo" else 1.0}
+        if name == "ndo":
+            style["ls"] = "--"  # equals the UIO to rounding at L = 1/k
+        b.plot(t[::stride], est[::stride], **style)
+        c.plot(t[window], est[window], **style)
+        d.plot(t[::stride], (F - est)[::stride], **style)
     b.set_title("(b) F and its estimates [N]")
     c.set_title(f"(c) zoom, {lo:g}-{hi:g} s [N]")
     d.set_title("(d) estimation errors F - F_hat [N]")

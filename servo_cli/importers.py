@@ -55,7 +55,6 @@ __all__ = [
     "ImportResult",
     "import_arrays",
     "import_csv",
-    "import_file",
     "import_mat",
     "import_metadata",
     "sample_time_of",
@@ -111,7 +110,7 @@ EMPS = {
     "k": 0.01,
     "p": 100.0,
     "L": 100.0,
-    "sigma": 50.0,
+    "sigma": 35.0,
     "smo_k": 0.01,
     "encoder_resolution": 5e-8,
     "attribution": EMPS_ATTRIBUTION,
@@ -149,7 +148,9 @@ def _finite(name: str, arr: np.ndarray, what: str) -> None:
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ServoCliError(f"{what} {name!r} has {int(bad.sum())} non-finite value(s), the first at sample {i} ({arr[i]!r})")
+        raise ServoCliError(
+            f"{what} {name!r} has {int(bad.sum())} non-finite value(s), the first at sample {i} ({float(arr[i])!r})"
+        )
 
 
 def _parameter(name: str, value: object) -> float:
@@ -166,7 +167,9 @@ def _check_estimator_parameters(params: Mapping[str, float], dt: float) -> None:
     """The design's parameter limits, so a log never carries parameters replay must refuse."""
     def need(ok: bool, name: str, rule: str) -> None:
         if not ok:
-            raise ServoCliError(f"invalid parameter '{name}' = {params[name]!r}: must be {rule} (sample time {dt!r} s)")
+            raise ServoCliError(
+                f"invalid parameter '{name}' = {params[name]!r}: must be {rule} (sample time {dt!r} s)"
+            )
 
     if "b" in params:
         need(params["b"] != 0, "b", "non-zero")
@@ -310,7 +313,7 @@ def import_arrays(
         i = int(np.flatnonzero(~(steps > 0))[0])
         raise ServoCliError(
             f"time signal {signals.get('time', 'time')!r} is not strictly increasing: "
-            f"sample {i + 1} ({t[i + 1]!r} s) after sample {i} ({t[i]!r} s)"
+            f"sample {i + 1} ({float(t[i + 1])!r} s) after sample {i} ({float(t[i])!r} s)"
         )
     log_time = np.rint((t - t[0]) * 1e9)
     if log_time[-1] >= 2.0**63:
@@ -319,7 +322,9 @@ def import_arrays(
     same = np.diff(log_time) <= 0
     if same.any():
         i = int(np.flatnonzero(same)[0])
-        raise ServoCliError(f"samples {i} and {i + 1} are less than 1 ns apart; the log's times are whole nanoseconds")
+        raise ServoCliError(
+            f"samples {i} and {i + 1} are less than 1 ns apart; the log's times are whole nanoseconds"
+        )
 
     x = x * position_scale
     if c is not None:
@@ -327,7 +332,9 @@ def import_arrays(
             _finite(signals.get("counts", "counts"), c, "counts signal")
             if np.any(c != np.rint(c)):
                 i = int(np.flatnonzero(c != np.rint(c))[0])
-                raise ServoCliError(f"counts signal {signals.get('counts')!r} is not whole numbers (sample {i}: {c[i]!r})")
+                raise ServoCliError(
+                    f"counts signal {signals.get('counts')!r} is not whole numbers (sample {i}: {float(c[i])!r})"
+                )
             if np.abs(c).max() >= 2.0**63:
                 raise ServoCliError(f"counts signal {signals.get('counts')!r} does not fit int64")
         enc = c.astype(np.int64)
@@ -341,7 +348,8 @@ def import_arrays(
         if off.max() > COUNTS_TOLERANCE:
             i = int(np.argmax(off))
             raise ServoCliError(
-                f"position is not a whole number of {res!r} m encoder counts: sample {i} is {ratio[i]!r} counts"
+                f"position is not a whole number of {res!r} m encoder counts: "
+                f"sample {i} is {float(ratio[i])!r} counts"
             )
         enc = enc_f.astype(np.int64)
     else:
@@ -577,15 +585,3 @@ def import_csv(
         a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k,
     )
 
-
-def import_file(path: str | os.PathLike[str], output: str | os.PathLike[str], *, kind: str = "auto",
-                **options) -> ImportResult:
-    """:func:`import_mat` or :func:`import_csv` by ``kind`` (``auto``: ``.mat`` -> mat, else CSV)."""
-    src = os.fspath(path)
-    if kind == "auto":
-        kind = "mat" if src.lower().endswith(".mat") else "csv"
-    if kind == "mat":
-        return import_mat(src, output, **options)
-    if kind == "csv":
-        return import_csv(src, output, **options)
-    raise ValueError(f"unknown input kind {kind!r}; expected auto, mat or csv")

@@ -14,8 +14,9 @@ class EstimatorMetrics:
     rms: float
     max: float
 
-    def as_dict(self) -> dict[str, float]:
-        return {"rms": self.rms, "max": self.max}
+    def as_dict(self) -> dict[str, float | None]:
+        """JSON-ready: a value over an empty window is ``None``."""
+        return {"rms": _finite_or_none(self.rms), "max": _finite_or_none(self.max)}
 
 
 @dataclass(frozen=True)
@@ -41,13 +42,14 @@ class Metrics:
     samples: int
 
     def as_dict(self) -> dict:
-        out: dict = {}
-        if np.isfinite(self.tracking_rms):
-            out["tracking_rms"] = self.tracking_rms
-            out["tracking_max"] = self.tracking_max
+        out: dict = {"tracking_rms": _finite_or_none(self.tracking_rms), "tracking_max": _finite_or_none(self.tracking_max)}
         for name, m in self.estimators.items():
             out[name] = m.as_dict()
         return out
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def _rms_max(x: np.ndarray) -> tuple[float, float]:

@@ -84,7 +84,15 @@ class Scenario:
         for f in fields(self):
             if f.name in ("name", "duration"):
                 continue
-            setattr(params, f.name, getattr(self, f.name))
+            value = getattr(self, f.name)
+            default = getattr(_DEFAULT, f.name)
+            if isinstance(value, bool) or not isinstance(value, type(default)) and not (
+                isinstance(default, float) and isinstance(value, int)
+            ):
+                raise ValueError(
+                    f"invalid parameter '{f.name}': expected {_kind(default)}, got {type(value).__name__} {value!r}"
+                )
+            setattr(params, f.name, value)
         params.validate()
         return params
 
@@ -116,8 +124,12 @@ class Scenario:
                 raise ValueError(f"unknown parameter '{key}'")
             current = getattr(base, name)
             try:
-                if isinstance(current, bool) or isinstance(current, str):
-                    changes[name] = str(value)
+                if isinstance(current, str):
+                    if not isinstance(value, str):
+                        raise TypeError
+                    changes[name] = value
+                elif isinstance(value, bool):
+                    raise TypeError  # true/false is not a number
                 elif isinstance(current, int):
                     if isinstance(value, float) and not value.is_integer():
                         raise ValueError
@@ -125,8 +137,12 @@ class Scenario:
                 else:
                     changes[name] = float(value)
             except (TypeError, ValueError):
-                raise ValueError(f"invalid parameter '{key}': expected a {type(current).__name__}, got {value!r}") from None
+                raise ValueError(f"invalid parameter '{key}': expected {_kind(current)}, got {value!r}") from None
         return dataclasses.replace(base, **changes)
+
+
+def _kind(value: Any) -> str:
+    return {str: "a string", int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
 
 
 def parameter_names() -> list[str]:
@@ -149,10 +165,11 @@ DRIVE_10KHZ = Scenario(
     substeps=10,
     measurement="encoder",
     encoder_resolution=1e-7,
-    voltage_limit=250.0,
+    voltage_limit=200.0,
 )
 """A drive: 10 kHz control and estimation, the plant integrated with 10 RK4 steps per sample,
-a 0.1 um encoder (velocity by backward difference) and the voltage saturated at +-250 V."""
+a 0.1 um encoder (velocity by backward difference) and the voltage saturated at +-200 V (the
+start-up transient asks for about 226 V and is clipped)."""
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (PAPER_FIG1, DRIVE_10KHZ)}
 

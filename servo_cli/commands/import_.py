@@ -6,14 +6,13 @@ import click
 from ..importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
 from ..outputs import check_output
 
-_PARAMETER_UNITS = {name: doc for name, doc in ESTIMATOR_KEYS.items()}
-
-
 def _parameter_options(func):
+    """``--a``, ``--b``, ``--k``, ``--p``, ``--L``, ``--sigma``, ``--smo-k``: recorded in the metadata."""
     for name in reversed(list(ESTIMATOR_KEYS)):
+        doc = ESTIMATOR_KEYS[name]
         flag = "--" + name.replace("_", "-")
         func = click.option(flag, name, type=float, default=None,
-                            help=f"{_PARAMETER_UNITS[name][0].upper()}{_PARAMETER_UNITS[name][1:]}; recorded for replay.")(func)
+                            help=f"{doc[0].upper()}{doc[1:]}; recorded for replay.")(func)
     return func
 
 

@@ -42,6 +42,9 @@ def _parameter_options(func):
 
 def print_metrics(metrics: Metrics) -> None:
     click.echo(f"metrics for t >= {metrics.t_min:g} s ({metrics.samples} samples)")
+    if metrics.samples == 0:
+        click.echo("  (no samples in the window: the run ends before --t-min)")
+        return
     click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")
     for name, m in metrics.estimators.items():
         click.echo(f"{name:<10} {m.rms:>18.4f} {m.max:>18.4f}")

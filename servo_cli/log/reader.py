@@ -150,7 +150,13 @@ class LogReader:
         return tuple(ch.topic for ch in self.channels)
 
     def channel(self, topic: str) -> ChannelInfo:
-        """The channel on ``topic``."""
+        """The channel on ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            A topic of the file (see :attr:`topics`).
+        """
         matches = [ch for ch in self._channels.values() if ch.topic == topic]
         if not matches:
             raise ValueError(f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}")
@@ -211,17 +217,24 @@ class LogReader:
         Raises
         ------
         UnsupportedChannelError
-            If a topic's messages cannot be decoded in bulk (before anything is yielded).
+            If a topic's messages cannot be decoded in bulk (raised by the call itself).
+        ValueError
+            For a topic not in the file, or a field not in its schema (raised by the call).
         LogFormatError
             On a malformed chunk or message, or a CRC mismatch.
         """
-        plan = self._plan(topics, fields)
+        plan = self._plan(topics, fields)  # raises here, at the call, for unknown or unsupported topics
         wanted = {ch.id for ch, _, _ in plan.values()}
         segments = [
             s
             for s in sorted(self._segments, key=lambda s: (s.start_time, s.offset))
             if not (s.is_chunk and s.message_index_offsets and not wanted & set(s.message_index_offsets))
         ]
+        return self._blocks(segments, plan)
+
+    def _blocks(
+        self, segments: list[_Segment], plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]]
+    ) -> Iterator[dict[str, dict[str, np.ndarray]]]:
         if not self.prefetch or len(segments) < 2:
             for segment in segments:
                 yield self._decode_segment(segment, self._load(segment), plan)
@@ -238,7 +251,20 @@ class LogReader:
     def read_all(
         self, topics: Iterable[str], fields: Mapping[str, Iterable[str]] | None = None
     ) -> dict[str, dict[str, np.ndarray]]:
-        """All messages of ``topics``: like :meth:`iter_blocks`, concatenated over chunks."""
+        """All messages of ``topics``: the blocks of :meth:`iter_blocks`, concatenated.
+
+        Parameters
+        ----------
+        topics : iterable of str
+            Topics to read.
+        fields : mapping topic -> iterable of str, optional
+            Fields to decode per topic (default: all fields of each topic).
+
+        Returns
+        -------
+        dict
+            topic -> {``"log_time"``: int64 ns array, field: array, ...}.
+        """
         plan = self._plan(topics, fields)
         out: dict[str, dict[str, list[np.ndarray]]] = {topic: {} for topic in plan}
         for block in self.iter_blocks(list(plan), {t: p[2] for t, p in plan.items()}):
@@ -296,8 +322,14 @@ class LogReader:
             raise self._fail("truncated or corrupt: no Footer record before the trailing magic")
         footer = self._decode(FooterRecord, raw_footer[RECORD_PREFIX.size :])
         self._footer_at = footer_at
-        if not (footer.summary_start and self._read_summary(footer, raw_footer)):
-            self._scan(footer_at)
+        self._schema_recs: dict[int, SchemaRecord] = {}
+        self._channel_recs: dict[int, ChannelRecord] = {}
+        counts: dict[int, int] | None = None
+        if footer.summary_start:
+            counts = self._read_summary(footer, raw_footer)
+        if counts is None:
+            counts = self._scan(footer_at)
+        self._set_channels(counts)
 
     def _decode(self, kind, content):
         try:
@@ -319,11 +351,11 @@ class LogReader:
             yield base + pos, op, view[pos + RECORD_PREFIX.size : end]
             pos = end
 
-    def _read_summary(self, footer: FooterRecord, raw_footer: bytes) -> bool:
-        """Load channels, chunk indexes, metadata and statistics from the summary.
+    def _read_summary(self, footer: FooterRecord, raw_footer: bytes) -> dict[int, int] | None:
+        """Load schemas, channels, chunk indexes, metadata and statistics from the summary.
 
-        Returns False when the summary is not enough to find every message (the caller then
-        scans the file).
+        Returns the per-channel message counts, or None when the summary does not locate
+        every message (unindexed chunks, messages outside chunks): the file is then scanned.
         """
         start = footer.summary_start
         if not self._data_start <= start <= self._footer_at:
@@ -333,17 +365,15 @@ class LogReader:
             crc = zlib.crc32(raw_footer[: RECORD_PREFIX.size + 16], zlib.crc32(summary))
             if crc != footer.summary_crc:
                 raise self._fail(f"summary CRC mismatch (stored 0x{footer.summary_crc:08x}, computed 0x{crc:08x})")
-        schemas: dict[int, SchemaRecord] = {}
-        channels: dict[int, ChannelRecord] = {}
         chunk_indexes: list[ChunkIndexRecord] = []
         metadata_indexes: list[MetadataIndexRecord] = []
         for _, op, content in self._records(summary, start):
             if op == Opcode.SCHEMA:
                 rec = self._decode(SchemaRecord, content)
-                schemas[rec.id] = rec
+                self._schema_recs[rec.id] = rec
             elif op == Opcode.CHANNEL:
                 rec = self._decode(ChannelRecord, content)
-                channels[rec.id] = rec
+                self._channel_recs[rec.id] = rec
             elif op == Opcode.CHUNK_INDEX:
                 chunk_indexes.append(self._decode(ChunkIndexRecord, content))
             elif op == Opcode.METADATA_INDEX:
@@ -353,16 +383,17 @@ class LogReader:
             elif op == Opcode.SUMMARY_OFFSET:
                 self._decode(SummaryOffsetRecord, content)
         stats = self._statistics
-        if stats is not None and (
+        if stats is None:
+            return None
+        indexed = all(ci.message_index_offsets for ci in chunk_indexes)
+        if (
             stats.chunk_count != len(chunk_indexes)
             or stats.metadata_count != len(metadata_indexes)
             or (stats.message_count and not chunk_indexes)
+            or not indexed
+            or any(cid not in self._channel_recs for ci in chunk_indexes for cid in ci.message_index_offsets)
         ):
-            return False  # messages outside chunks, or unindexed chunks: scan instead
-        if stats is None and not chunk_indexes:
-            return False
-        counts = stats.channel_message_counts if stats is not None else {}
-        self._set_channels(schemas, channels, counts)
+            return None
         for ci in chunk_indexes:
             self._segments.append(
                 _Segment(
@@ -382,13 +413,15 @@ class LogReader:
                 raise self._fail(f"MetadataIndex {mi.name!r} points at offset {mi.offset}, not a Metadata record")
             rec = self._decode(MetadataRecord, raw[RECORD_PREFIX.size :])
             self._metadata[rec.name] = rec.metadata
-        return True
+        if stats.message_count and not stats.channel_message_counts:
+            return {}  # "an empty map indicates this statistic is not available"
+        return dict(stats.channel_message_counts)
 
-    def _set_channels(
-        self, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord], counts: Mapping[int, int]
-    ) -> None:
-        for cid, rec in channels.items():
-            schema = schemas.get(rec.schema_id)
+    def _set_channels(self, counts: Mapping[int, int]) -> None:
+        """ChannelInfo for every channel; empty ``counts`` with messages = counts unknown."""
+        known = bool(counts) or not self._segments
+        for cid, rec in self._channel_recs.items():
+            schema = self._schema_recs.get(rec.schema_id)
             if rec.schema_id and schema is None:
                 raise self._fail(f"channel {rec.topic!r} refers to schema {rec.schema_id}, which is not in the file")
             self._channels[cid] = ChannelInfo(
@@ -400,15 +433,16 @@ class LogReader:
                 schema_name=schema.name if schema else "",
                 schema_encoding=schema.encoding if schema else "",
                 schema_data=schema.data if schema else b"",
-                message_count=counts.get(cid),
+                message_count=counts.get(cid, 0) if known else None,
             )
 
-    def _scan(self, end: int) -> None:
-        """Forward scan of the data section (file without a usable summary)."""
-        schemas: dict[int, SchemaRecord] = {}
-        channels: dict[int, ChannelRecord] = {}
+    def _scan(self, end: int) -> dict[int, int]:
+        """Forward scan of the data section, for files whose summary does not locate every
+        message. Chunks without MessageIndex records are decompressed to find their Schema and
+        Channel records and count their messages. Returns the per-channel message counts."""
+        self._segments.clear()
+        self._metadata.clear()
         counts: dict[int, int] = {}
-        counts_known = True
         f = self._file
         pos = self._data_start
         f.seek(pos)
@@ -447,18 +481,17 @@ class LogReader:
                 content = f.read(length)
                 if last_chunk is not None and len(content) >= 6:
                     cid = int.from_bytes(content[:2], "little")
-                    n_entries = int.from_bytes(content[2:6], "little") // 16
                     last_chunk.message_index_offsets[cid] = pos
                     last_chunk.message_index_length += size
-                    counts[cid] = counts.get(cid, 0) + n_entries
+                    counts[cid] = counts.get(cid, 0) + int.from_bytes(content[2:6], "little") // 16
             elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
                 content = f.read(length)
                 if op == Opcode.SCHEMA:
                     rec = self._decode(SchemaRecord, content)
-                    schemas[rec.id] = rec
+                    self._schema_recs[rec.id] = rec
                 elif op == Opcode.CHANNEL:
                     rec = self._decode(ChannelRecord, content)
-                    channels[rec.id] = rec
+                    self._channel_recs[rec.id] = rec
                 else:
                     rec = self._decode(MetadataRecord, content)
                     self._metadata[rec.name] = rec.metadata
@@ -468,13 +501,31 @@ class LogReader:
                 last_chunk = None
             pos += size
         for seg in self._segments:
-            if seg.is_chunk and not seg.message_index_offsets:
-                counts_known = False
-        self._set_channels(schemas, channels, counts if counts_known else {})
-        if counts_known:
-            for cid in self._channels:
-                if cid not in counts:
-                    self._channels[cid] = _with_count(self._channels[cid], 0)
+            indexed = seg.message_index_offsets
+            if seg.is_chunk and (not indexed or any(cid not in self._channel_recs for cid in indexed)):
+                self._scan_chunk(seg, counts, count_messages=not indexed)
+        return counts
+
+    def _scan_chunk(self, segment: _Segment, counts: dict[int, int], *, count_messages: bool) -> None:
+        """Collect the Schema and Channel records inside a chunk (and count its messages)."""
+        data = np.frombuffer(self._load(segment), np.uint8)
+        try:
+            offsets, opcodes, lengths = walk_records(data)
+        except RecordError as err:
+            raise self._fail(f"Chunk at offset {segment.offset}: {err}") from None
+        definitions = np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL))
+        for at, op, length in zip(offsets[definitions].tolist(), opcodes[definitions].tolist(), lengths[definitions].tolist()):
+            if op == Opcode.SCHEMA:
+                rec = self._decode(SchemaRecord, data[at + 9 : at + 9 + length].tobytes())
+                self._schema_recs[rec.id] = rec
+            elif op == Opcode.CHANNEL:
+                rec = self._decode(ChannelRecord, data[at + 9 : at + 9 + length].tobytes())
+                self._channel_recs[rec.id] = rec
+        if count_messages:
+            msgs = offsets[(opcodes == Opcode.MESSAGE) & (lengths >= 22)]
+            ids = gather(data, msgs + 9, np.dtype("<u2")) if msgs.size else np.empty(0, np.uint16)
+            for cid, n in zip(*np.unique(ids, return_counts=True)):
+                counts[int(cid)] = counts.get(int(cid), 0) + int(n)
 
     # ------------------------------------------------------------------ decoding
 
@@ -626,8 +677,3 @@ def _field_dtypes(decoder: PayloadDecoder, names: Sequence[str]) -> dict[str, np
         return {}
     return {n: schema.dtype.fields[n][0].newbyteorder("=") for n in names}
 
-
-def _with_count(ch: ChannelInfo, count: int) -> ChannelInfo:
-    from dataclasses import replace
-
-    return replace(ch, message_count=count)

@@ -304,9 +304,22 @@ class LogWriter:
     def add_channel(
         self, topic: str, schema: MessageSchema, *, metadata: Mapping[str, str] | None = None
     ) -> int:
-        """Add a ``cdr`` channel on ``topic`` with a fixed-layout schema; return its id.
+        """Add a ``cdr`` channel; its Schema and Channel records are written at once.
 
-        Schemas equal by name and fields are written once and shared.
+        Parameters
+        ----------
+        topic : str
+            The channel's topic (unique in the file).
+        schema : MessageSchema
+            Its fixed-layout message schema; schemas equal by name and fields are written
+            once and shared.
+        metadata : mapping of str to str, optional
+            The Channel record's metadata map (e.g. ROS 2 ``offered_qos_profiles``).
+
+        Returns
+        -------
+        int
+            The channel id (1, 2, ... in order of addition), a key for :meth:`write`.
         """
         self._check_open()
         if not isinstance(topic, str) or not topic:
@@ -331,7 +344,15 @@ class LogWriter:
         return channel_id
 
     def add_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
-        """Write a Metadata record ``name`` holding a map of strings."""
+        """Write a Metadata record.
+
+        Parameters
+        ----------
+        name : str
+            The record's name (e.g. ``servo_uio``).
+        metadata : mapping of str to str
+            Its key/value pairs, all strings.
+        """
         self._check_open()
         if not isinstance(name, str):
             raise TypeError(f"metadata name must be a string, got {type(name).__name__}")
@@ -340,7 +361,13 @@ class LogWriter:
         self._emit(rec)
 
     def channel_id(self, topic: str) -> int:
-        """The id of the channel on ``topic``."""
+        """The id of the channel on ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            A topic given to :meth:`add_channel`.
+        """
         try:
             return self._topics[topic]
         except KeyError:

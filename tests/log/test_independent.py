@@ -43,9 +43,8 @@ def test_foxglove_reader_decodes_every_message(small_log, factory):
         assert summary.statistics.message_count == 4 * small_log.times.size
         assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 10
         assert reader.get_header().profile == "ros2"
-        assert {m.name: m.metadata for m in reader.iter_metadata()} == {
-            name: values for name, values in LogReader(small_log.path).metadata.items()
-        }
+        with LogReader(small_log.path) as ours:
+            assert {m.name: m.metadata for m in reader.iter_metadata()} == ours.metadata
         expected = _expected_rows(small_log)
         count = 0
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):

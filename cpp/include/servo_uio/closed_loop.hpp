@@ -75,7 +75,8 @@ class ClosedLoop {
     if (!(p.voltage_limit > Scalar(0))) return Status::invalid("voltage_limit", "> 0 (inf = no saturation)");
     if (p.measurement != Measurement::ideal && p.measurement != Measurement::encoder) return Status::invalid("measurement", "ideal or encoder");
     if (static_cast<std::uint8_t>(p.compensation) > 4) return Status::invalid("estimator", "none, uio, eso, ndo or smo");
-    if (!is_finite(p.initial.position) || !is_finite(p.initial.velocity)) return Status::invalid("initial", "finite");
+    if (!is_finite(p.initial.position)) return Status::invalid("initial_position", "finite");
+    if (!is_finite(p.initial.velocity)) return Status::invalid("initial_velocity", "finite");
     const Status k = Uio<Scalar>::validate(uio_of(p));
     if (!k) return k;
     const Status e = Eso<Scalar>::validate(eso_of(p));

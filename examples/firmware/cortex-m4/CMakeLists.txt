@@ -11,6 +11,7 @@ cmake_minimum_required(VERSION 3.21)
 project(servo_uio_firmware LANGUAGES C CXX)
 
 option(SERVO_UIO_FW_FIND_PACKAGE "Use an installed servo_uio (find_package) instead of the source tree" OFF)
+option(SERVO_UIO_FW_PORTABLE_LIBM "Diagnostic: link portable_libm.cpp (own sinf/cosf/expf) into the demo on both platforms" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -32,27 +33,39 @@ endif()
 
 # ---------------------------------------------------------------------------------------------
 # Every header on its own, and every template instantiated for float and double, with the
-# warning flags: an object library, nothing is linked.
-file(GLOB _servo_uio_headers CONFIGURE_DEPENDS "${_servo_uio_root}/cpp/include/servo_uio/*.hpp")
-set(_header_tus "")
-foreach(_h IN LISTS _servo_uio_headers)
-  get_filename_component(_name "${_h}" NAME_WE)
-  set(_tu "${CMAKE_CURRENT_BINARY_DIR}/header_check/${_name}.cpp")
-  file(CONFIGURE OUTPUT "${_tu}" CONTENT "#include <servo_uio/${_name}.hpp>\n#include <servo_uio/${_name}.hpp>\n")
-  list(APPEND _header_tus "${_tu}")
-endforeach()
-add_library(fw_header_check OBJECT header_check.cpp ${_header_tus})
-target_link_libraries(fw_header_check PRIVATE servo_uio::core)
+# warning flags: an object library, nothing is linked. Only from the source tree: an installed
+# servo_uio::core is an imported target, whose headers the compiler treats as system headers
+# (no warnings).
+if(NOT SERVO_UIO_FW_FIND_PACKAGE)
+  file(GLOB _servo_uio_headers CONFIGURE_DEPENDS "${_servo_uio_root}/cpp/include/servo_uio/*.hpp")
+  set(_header_tus "")
+  foreach(_h IN LISTS _servo_uio_headers)
+    get_filename_component(_name "${_h}" NAME_WE)
+    set(_tu "${CMAKE_CURRENT_BINARY_DIR}/header_check/${_name}.cpp")
+    file(CONFIGURE OUTPUT "${_tu}" CONTENT "#include <servo_uio/${_name}.hpp>\n#include <servo_uio/${_name}.hpp>\n")
+    list(APPEND _header_tus "${_tu}")
+  endforeach()
+  add_library(fw_header_check OBJECT header_check.cpp ${_header_tus})
+  target_link_libraries(fw_header_check PRIVATE servo_uio::core)
+endif()
+
+set(_libm "")
+if(SERVO_UIO_FW_PORTABLE_LIBM)
+  set(_libm portable_libm.cpp)
+endif()
 
 if(CMAKE_CROSSCOMPILING)
   # -------------------------------------------------------------------------------------------
-  # The MCU image for QEMU mps2-an386.
+  # The MCU images for QEMU mps2-an386: the demo, and the libm comparison.
   set(_ld "${CMAKE_CURRENT_SOURCE_DIR}/mps2-an386.ld")
-  add_executable(drive_demo main.cpp startup.cpp semihosting.cpp)
-  set_target_properties(drive_demo PROPERTIES SUFFIX ".elf" LINK_DEPENDS "${_ld}")
+  add_executable(drive_demo main.cpp startup.cpp semihosting.cpp ${_libm})
+  add_executable(libm_check libm_check.cpp startup.cpp semihosting.cpp)
+  foreach(_t drive_demo libm_check)
+    set_target_properties(${_t} PROPERTIES SUFFIX ".elf" LINK_DEPENDS "${_ld}")
+    target_link_options(${_t} PRIVATE "-T${_ld}" "-Wl,-Map=$<TARGET_FILE_DIR:${_t}>/${_t}.map")
+  endforeach()
   target_link_libraries(drive_demo PRIVATE servo_uio::core)
-  target_link_options(drive_demo PRIVATE "-T${_ld}" "-Wl,-Map=$<TARGET_FILE_DIR:drive_demo>/drive_demo.map"
-                      "-Wl,--print-memory-usage")
+  target_link_options(drive_demo PRIVATE "-Wl,--print-memory-usage")
   if(CMAKE_SIZE)
     add_custom_command(TARGET drive_demo POST_BUILD COMMAND "${CMAKE_SIZE}" -A -x "$<TARGET_FILE:drive_demo>"
                        > "$<TARGET_FILE_DIR:drive_demo>/drive_demo.size" VERBATIM)
@@ -63,6 +76,7 @@ if(CMAKE_CROSSCOMPILING)
   target_link_libraries(fw_sizes PRIVATE servo_uio::core)
   target_compile_options(fw_sizes PRIVATE -fstack-usage)
 else()
-  add_executable(drive_demo_host main.cpp host_platform.cpp)
+  add_executable(drive_demo_host main.cpp host_platform.cpp ${_libm})
   target_link_libraries(drive_demo_host PRIVATE servo_uio::core)
+  add_executable(libm_check_host libm_check.cpp host_platform.cpp)
 endif()

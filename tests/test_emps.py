@@ -1,0 +1,180 @@
+"""The EMPS benchmark: logs/emps.mcap is DATA_EMPS.mat imported with the preset, and the UIO's
+estimate of F on it recovers the published friction (docs/emps.md).
+
+The recording is in the shared data folder, ``../shared/data/emps`` from the repository root;
+the tests that import it skip when it (or scipy) is absent. The fit tests read only the shipped
+``logs/emps.mcap``.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from servo_cli import UioPosition
+from servo_cli.friction_fit import fit_coulomb_offset, filtered_velocity, friction_model, position_uio_estimate
+from servo_cli.importers import EMPS, EMPS_PUBLISHED, import_mat
+from servo_cli.log import LogReader, topics
+
+ROOT = Path(__file__).resolve().parents[1]
+LOG = ROOT / "logs" / "emps.mcap"
+DATA = ROOT.parent / "shared" / "data" / "emps" / "DATA_EMPS.mat"
+
+needs_data = pytest.mark.skipif(
+    not DATA.is_file(), reason=f"EMPS recording not found at {DATA} (the shared data folder ../shared/data/emps)"
+)
+
+
+def read(path):
+    with LogReader(path) as reader:
+        return reader.metadata, reader.read_all([topics.DRIVE_TOPIC])[topics.DRIVE_TOPIC]
+
+
+@pytest.fixture(scope="module")
+def emps_log():
+    meta, drive = read(LOG)
+    return meta[topics.METADATA_NAME], drive
+
+
+# ------------------------------------------------------------------------------- the log
+
+@needs_data
+def test_import_reproduces_the_shipped_log(tmp_path):
+    pytest.importorskip("scipy.io", reason="importing the .mat file needs scipy")
+    out = tmp_path / "emps.mcap"
+    import_mat(DATA, out, **EMPS)
+    meta_new, new = read(out)
+    meta_old, old = read(LOG)
+    assert meta_new == meta_old
+    assert new.keys() == old.keys()
+    for name in old:
+        np.testing.assert_array_equal(new[name], old[name], err_msg=name)
+
+
+@needs_data
+def test_cli_emps_preset_reproduces_the_shipped_log(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("scipy.io", reason="importing the .mat file needs scipy")
+    from servo_cli import cli
+    from servo_cli.commands.import_ import import_command
+
+    if "import" not in cli.cli.commands:  # until cli.py registers it
+        monkeypatch.setitem(cli.cli.commands, "import", import_command)
+    out = tmp_path / "emps.mcap"
+    assert cli.main(["import", os.fspath(DATA), "--emps", "-o", os.fspath(out)]) == 0
+    assert "24841 samples at 1000 Hz (24.84 s) from DATA_EMPS.mat" in capsys.readouterr().out
+    meta_new, new = read(out)
+    meta_old, old = read(LOG)
+    assert meta_new == meta_old and all(np.array_equal(new[n], old[n]) for n in old)
+
+
+@needs_data
+def test_shipped_log_holds_the_recording_as_recorded(emps_log):
+    scipy_io = pytest.importorskip("scipy.io", reason="reading the .mat file needs scipy")
+    mat = scipy_io.loadmat(DATA)
+    meta, drive = emps_log
+    t = mat["t"].ravel()
+    np.testing.assert_array_equal(drive["position"], mat["qm"].ravel())
+    np.testing.assert_array_equal(drive["voltage"], mat["vir"].ravel())  # V, not N: the gain is metadata
+    np.testing.assert_array_equal(drive["log_time"], np.rint((t - t[0]) * 1e9).astype(np.int64))
+    np.testing.assert_array_equal(drive["encoder_counts"] * 5e-8, mat["qm"].ravel())  # 50 nm per count
+    assert float(meta["voltage_gain"]) == float(mat["gtau"][0, 0])
+
+
+def test_shipped_log_metadata(emps_log):
+    meta, drive = emps_log
+    assert drive["position"].size == 24841
+    assert meta["source"] == "import" and meta["source_file"] == "DATA_EMPS.mat"
+    assert float(meta["sample_time"]) == 1e-3  # mean interval; the stamps jitter by +-20 ns
+    assert float(meta["b"]) == EMPS_PUBLISHED["M"] and float(meta["a"]) == -EMPS_PUBLISHED["Fv"]
+    assert float(meta["voltage_gain"]) == pytest.approx(EMPS_PUBLISHED["gtau"], rel=1e-4)
+    k = float(meta["k"])
+    assert k == 0.01 and float(meta["smo_k"]) == k
+    assert float(meta["L"]) == float(meta["p"]) == 1 / k
+    assert float(meta["sigma"]) > EMPS_PUBLISHED["Fc"] + abs(EMPS_PUBLISHED["offset"])
+    assert "Janot" in meta["attribution"] and "Apache" in meta["attribution"]
+
+
+# ------------------------------------------------------------------------------- the fit
+
+def test_fit_recovers_a_known_coulomb_offset():
+    rng = np.random.default_rng(1)
+    v = np.concatenate([np.linspace(-0.2, 0.2, 2001), np.linspace(0.2, -0.2, 2001)])
+    f = friction_model(v, 20.0, -3.0) + rng.normal(0, 0.5, v.size)
+    f[np.abs(v) < 0.005] = 100.0  # near reversals: left out by min_speed
+    fit = fit_coulomb_offset(v, f, min_speed=0.01)
+    assert fit.fc == pytest.approx(20.0, abs=0.05) and fit.offset == pytest.approx(-3.0, abs=0.05)
+    assert fit.residual_rms == pytest.approx(0.5, rel=0.1)
+    assert fit.samples_used == int(np.sum(np.abs(v) >= 0.01)) and fit.samples == v.size
+    fc, offset, stats = fit_coulomb_offset(v, f, min_speed=0.01)
+    assert (fc, offset) == (fit.fc, fit.offset) and stats == fit
+    with pytest.raises(ValueError, match="both directions"):
+        fit_coulomb_offset(np.abs(v), f, min_speed=0.01)
+    with pytest.raises(ValueError, match="one length"):
+        fit_coulomb_offset(v[:-1], f)
+
+
+def test_filtered_velocity_is_the_uio_filter_of_the_position():
+    dt, k = 1e-3, 1e-2
+    t = np.arange(2000) * dt
+    x = 0.3 * t + 0.01  # a ramp, started at rest: v_f -> 0.3 after the double pole settles
+    v = filtered_velocity(x, k=k, dt=dt)
+    assert v[0] == 0.0
+    np.testing.assert_allclose(v[t > 20 * k], 0.3, rtol=1e-6)
+    # the same as the position UIO's own filtered_velocity, sample by sample
+    uio = UioPosition(a=-1.0, b=1.0, k=k, dt=dt)
+    uio.reset(float(x[0]))
+    own = []
+    for xi in x[:50]:
+        uio.step(float(xi), 0.0, 0.0)
+        own.append(uio.filtered_velocity)
+    np.testing.assert_allclose(v[:50], own, rtol=1e-12, atol=1e-15)
+
+
+def test_uio_fit_lands_near_the_published_friction(emps_log):
+    """Fc and offset fitted to the UIO's F_hat vs the IDIM-LS values (Fc 20.3935 N, offset
+    -3.1648 N). Tolerance: 0.5 N on Fc (2.5 %) and 0.3 N on the offset. The two estimates
+    differ in method (IDIM-LS fits M, Fv, Fc, offset jointly on Butterworth-filtered,
+    decimated data; here M and Fv are fixed and F_hat is the lumped rest, lagged by the UIO's
+    filter), and across k = 5..20 ms and min_speed = 5..20 mm/s the fit moves within
+    Fc 20.3..20.6 N, offset -3.18..-3.32 N; the tolerance covers that spread and still fails
+    on a gross modelling error: gtau left out gives Fc = -15.5 N, a = 0 gives Fc = 37 N. (It
+    does not see a one-sample voltage shift, which moves Fc by 0.16 N: the sampling convention
+    is tested where it is implemented.)"""
+    meta, drive = emps_log
+    a, b, k, dt, gain = (float(meta[key]) for key in ("a", "b", "k", "sample_time", "voltage_gain"))
+    f, v = position_uio_estimate(drive["position"], drive["voltage"], a=a, b=b, k=k, dt=dt, voltage_gain=gain)
+    t = drive["log_time"] * 1e-9
+    fit = fit_coulomb_offset(v, f, min_speed=0.01, mask=t >= 10 * k)
+    assert abs(fit.fc - EMPS_PUBLISHED["Fc"]) < 0.5
+    assert abs(fit.offset - EMPS_PUBLISHED["offset"]) < 0.3
+    assert fit.residual_rms < 2.5  # the symmetric model's misfit (asymmetric viscous friction)
+    assert fit.samples_used > 0.9 * f.size
+
+
+def test_uio_sees_the_asymmetric_viscous_friction(emps_log):
+    """What the symmetric model misses: per direction, F_hat - (Fc sign v) has slope
+    Fv_dir - Fv, matching the description's asymmetric model (sec. 4.2: Fv+ = 166.7,
+    Fv- = 240.4 N s/m) to within 10 N s/m (its own identification differs by method; the
+    UIO gives 165.2 and 239.8)."""
+    meta, drive = emps_log
+    a, b, k, dt, gain = (float(meta[key]) for key in ("a", "b", "k", "sample_time", "voltage_gain"))
+    f, v = position_uio_estimate(drive["position"], drive["voltage"], a=a, b=b, k=k, dt=dt, voltage_gain=gain)
+    used = (drive["log_time"] * 1e-9 >= 10 * k) & (np.abs(v) >= 0.01)
+    for sign, published in ((1, 166.7061), (-1, 240.4236)):
+        s = used & (np.sign(v) == sign)
+        slope = np.polyfit(v[s], f[s], 1)[0]
+        assert abs(EMPS_PUBLISHED["Fv"] + slope - published) < 10.0
+
+
+def test_replay_agrees_with_the_fit_script(emps_log, tmp_path):
+    """``servo-cli replay logs/emps.mcap --estimator uio`` computes the same F_hat."""
+    replay = pytest.importorskip("servo_cli.replay", reason="servo-cli replay not available")
+    meta, drive = emps_log
+    a, b, k, dt, gain = (float(meta[key]) for key in ("a", "b", "k", "sample_time", "voltage_gain"))
+    f, _ = position_uio_estimate(drive["position"], drive["voltage"], a=a, b=b, k=k, dt=dt, voltage_gain=gain)
+    out = tmp_path / "uio.csv"
+    replay.replay(os.fspath(LOG), replay.ReplayOptions(estimators=("uio",)), output=os.fspath(out))
+    table = np.genfromtxt(out, delimiter=",", names=True, comments="#")
+    np.testing.assert_allclose(table["uio"], f, rtol=0, atol=1e-9)
