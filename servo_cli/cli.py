@@ -9,6 +9,7 @@ import sys
 
 import click
 
+from .commands.import_ import import_command
 from .commands.info import info
 from .commands.plot import plot
 from .commands.replay import replay_command
@@ -29,6 +30,8 @@ def cli(ctx: click.Context, debug: bool) -> None:
       servo-cli simulate --scenario drive-10khz --estimator eso -o drive.mcap
       servo-cli info paper-fig1.mcap
       servo-cli plot paper-fig1.mcap -o fig1.png
+      servo-cli replay paper-fig1.mcap --estimator uio -o estimates.csv
+      servo-cli import ../shared/data/emps/DATA_EMPS.mat --emps -o emps.mcap
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
@@ -38,6 +41,7 @@ cli.add_command(simulate)
 cli.add_command(info)
 cli.add_command(plot)
 cli.add_command(replay_command, name="replay")
+cli.add_command(import_command, name="import")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -118,6 +118,7 @@ class ReplayResult:
     dropped_unpaired: int = 0
     metrics: dict[str, dict[str, float]] | None = None
     truth: str | None = None
+    estimate_stats: dict[str, dict[str, float]] | None = None
     signals: dict[str, np.ndarray] | None = None
 
     def as_dict(self) -> dict:
@@ -136,6 +137,7 @@ class ReplayResult:
             "gaps": [{"time": g.time, "missing": g.missing} for g in self.gaps],
             "irregular_intervals": self.irregular_intervals,
             "dropped_unpaired": self.dropped_unpaired,
+            "estimate_stats": self.estimate_stats,
         }
         if self.metrics is not None:
             out["metrics"] = self.metrics
@@ -344,6 +346,33 @@ def make_estimators(names: Sequence[str], params: dict, dt: float, uio_form: str
     return out
 
 
+class _Stats:
+    """Mean, rms, min and max of each estimate over t >= t_min (streamed)."""
+
+    def __init__(self, names, t_min):
+        self.t_min = t_min
+        self.acc = {n: [0.0, 0.0, math.inf, -math.inf] for n in names}
+        self.n = 0
+
+    def add(self, time, estimates):
+        w = time >= self.t_min
+        if not w.any():
+            return
+        self.n += int(w.sum())
+        for name, f in estimates.items():
+            x = f[w]
+            a = self.acc[name]
+            a[0] += float(x.sum())
+            a[1] += float(np.dot(x, x))
+            a[2] = min(a[2], float(x.min()))
+            a[3] = max(a[3], float(x.max()))
+
+    def result(self):
+        if self.n == 0:
+            return None
+        return {n: {"mean": a[0] / self.n, "rms": math.sqrt(a[1] / self.n), "min": a[2], "max": a[3]} for n, a in self.acc.items()}
+
+
 class _Metrics:
     def __init__(self, names, t_min):
         self.t_min = t_min
@@ -445,6 +474,7 @@ def replay(
         blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)))
         chain = _EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), dt)
         metrics = _Metrics(options.estimators, options.t_min) if truth is not None else None
+        stats = _Stats(options.estimators, options.t_min)
         span = max(reader.end_time - reader.start_time, 1)
         writer = None
         if output is not None:
@@ -453,15 +483,15 @@ def replay(
                        "position_scale": res["scale"], "voltage_gain": res["gain"]}
             writer = open_output(os.fspath(output), options.estimators, replay_metadata(path, summary))
         try:
-            return _run(path, reader, options, blocks, chain, metrics, res, dt, span, position, voltage, truth,
-                        params, writer, sink, keep, on_progress, output)
+            return _run(path, reader, options, blocks, chain, metrics, stats, res, dt, span, position, voltage,
+                        truth, params, writer, sink, keep, on_progress, output)
         except BaseException:
             if writer is not None:
                 writer.abort()
             raise
 
 
-def _run(path, reader, options, blocks, chain, metrics, res, dt, span, position, voltage, truth, params,
+def _run(path, reader, options, blocks, chain, metrics, stats, res, dt, span, position, voltage, truth, params,
          writer, sink, keep, on_progress, output) -> ReplayResult:
     t0 = last_t = None
     samples = irregular = 0
@@ -500,6 +530,7 @@ def _run(path, reader, options, blocks, chain, metrics, res, dt, span, position,
         last_t = int(t[-1])
         time = (t - t0) * 1e-9
         blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
+        stats.add(time, outputs)
         if tr is not None:
             metrics.add(time, tr, outputs)
             blk["truth"] = tr
@@ -534,6 +565,7 @@ def _run(path, reader, options, blocks, chain, metrics, res, dt, span, position,
         dropped_unpaired=dropped,
         metrics=None if metrics is None else metrics.result(),
         truth=None if truth is None else str(truth),
+        estimate_stats=stats.result(),
         signals={k: np.concatenate([b[k] for b in kept]) for k in kept[0]} if keep else None,
     )
 

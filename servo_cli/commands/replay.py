@@ -92,6 +92,11 @@ def replay_command(log, estimator, output, force, position, voltage, truth, posi
         click.echo(f"irregular intervals (off dt by > 10 %): {result.irregular_intervals}")
     if result.dropped_unpaired:
         click.echo(f"unpaired samples dropped at the ends: {result.dropped_unpaired}")
+    if result.estimate_stats:
+        click.echo(f"estimates of F, t >= {t_min:g} s:")
+        click.echo(f"{'estimator':<10} {'mean [N]':>12} {'rms [N]':>12} {'min [N]':>12} {'max [N]':>12}")
+        for name, m in result.estimate_stats.items():
+            click.echo(f"{name:<10} {m['mean']:>12.4f} {m['rms']:>12.4f} {m['min']:>12.4f} {m['max']:>12.4f}")
     if result.metrics:
         click.echo(f"against the true F ({result.truth}), t >= {t_min:g} s:")
         click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")

@@ -18,6 +18,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include <servo_uio/servo_uio.hpp>
 
@@ -54,13 +55,40 @@ class DriveIsr {
         ndo_(Loop::ndo_of(p)),
         smo_(Loop::smo_of(p)),
         controller_(Loop::controller_of(p)),
-        limit_(p.voltage_limit) {
+        limit_(p.voltage_limit),
+        reset_after_(static_cast<std::int32_t>(p.k / p.plant.dt + 0.5f)) {
     encoder_.reset(p.initial.position);
   }
 
   /// One sample at t_n: measure, estimate over the interval that ends now (with the voltage
   /// held over it, u_prev), control, saturate; returns u_n, held until the next sample.
+  ///
+  /// Bad samples: the headers check nothing in `step` (a NaN fed to an estimator stays in its
+  /// filter states for good, and a NaN command passes the saturation below). So the ISR checks
+  /// the measurement: a non-finite one is not fed, the previous voltage (and estimate) is held.
+  /// The first good sample after a gap re-seeds the encoder's difference (a difference across
+  /// the gap is no velocity) and holds the voltage once more; normal steps resume on the next
+  /// sample. The estimators keep their states across a short gap (they are stale by the gap
+  /// only) and are reset after a gap longer than their time constant (or if their estimate is
+  /// no longer finite): a reset restarts F_hat from 0, which the controller then has to ride out.
   float step(float encoder_position, const servo_uio::ReferencePoint<float>& reference) noexcept {
+    if (!servo_uio::is_finite(encoder_position)) {
+      ++bad_samples;
+      ++gap_;
+      return u_prev_;
+    }
+    if (gap_ > 0) {
+      encoder_.reset(encoder_position);
+      if (gap_ > reset_after_ || !servo_uio::is_finite(uio)) {
+        uio_.reset();
+        eso_.reset();
+        ndo_.reset();
+        smo_.reset();
+        ++resets;
+      }
+      gap_ = 0;
+      return u_prev_;
+    }
     const servo_uio::EncoderReading<float> m = encoder_.step(encoder_position);
     const servo_uio::Sample<float> sample{m.position, m.velocity, u_prev_};
     uio = uio_.step(sample);
@@ -75,6 +103,7 @@ class DriveIsr {
   }
 
   float uio{0.0f}, eso{0.0f}, ndo{0.0f}, smo{0.0f}, tracking_error{0.0f};
+  std::int32_t bad_samples{0}, resets{0};
 
  private:
   servo_uio::Encoder<float> encoder_;
@@ -84,7 +113,9 @@ class DriveIsr {
   servo_uio::Smo<float> smo_;
   servo_uio::TrackingController<float> controller_;
   float limit_;
+  std::int32_t reset_after_;  ///< gap [samples] after which the estimators restart: k / dt
   float u_prev_{0.0f};
+  std::int32_t gap_{0};
 };
 
 struct Summary {
@@ -95,6 +126,7 @@ struct Summary {
   float max_tracking_error{0};
   float rms_uio_error{0};
   bool finite{true};
+  std::int32_t bad_samples{0}, resets{0};
 };
 
 float abs_of(float x) noexcept { return x < 0.0f ? -x : x; }
@@ -169,8 +201,9 @@ servo_uio::ReferencePoint<float> quintic_move(float t) noexcept {
 /// that the host and the MCU must agree bit for bit (the core's float `step`s use + - * /
 /// only): the quintic move, Coulomb + viscous friction (f_s = f_c: the Stribeck exp term is
 /// multiplied by 0), no ripple, no sinusoidal load (amplitudes and frequencies 0), and a 30 N
-/// load step from 0.5 s to 1.5 s applied to the motor (it enters like -F in u). All four
-/// estimators are hashed.
+/// load step from 0.5 s to 1.5 s applied to the motor (it enters like -F in u), and bursts of
+/// 5 and 20 non-finite encoder readings at 0.75 s and 1.25 s (the ISR's bad-sample policy). All four estimators
+/// are hashed.
 Summary run_move(const Loop::Params& base) noexcept {
   Loop::Params p = base;
   p.plant.disturbance.friction.static_level = 10.0f;
@@ -186,7 +219,11 @@ Summary run_move(const Loop::Params& base) noexcept {
   for (std::int64_t n = 0; n < kSamples; ++n) {
     const float t = static_cast<float>(n) * p.plant.dt;
     const float x1 = motor.state().position;
-    const float u = isr.step(x1, quintic_move(t));
+    // Bad readings (a glitched encoder read, say): 5 samples mid-move (short: the estimators
+    // carry on), 20 samples during the way back (longer than k: they are reset).
+    const bool bad = (n >= 7500 && n < 7505) || (n >= 12500 && n < 12520);
+    const float measured = bad ? std::numeric_limits<float>::quiet_NaN() : x1;
+    const float u = isr.step(measured, quintic_move(t));
     hash.add(x1);
     hash.add(u);
     hash.add(isr.uio);
@@ -206,6 +243,9 @@ Summary run_move(const Loop::Params& base) noexcept {
   s.ndo = isr.ndo;
   s.smo = isr.smo;
   s.rms_tracking_error = std::sqrt(sum_e2 / static_cast<float>(kSamples));
+  s.bad_samples = isr.bad_samples;
+  s.resets = isr.resets;
+  s.finite = servo_uio::is_finite(s.voltage) && servo_uio::is_finite(s.uio);
   return s;
 }
 
@@ -266,6 +306,8 @@ int main() {
   l.value("move.final.smo", c.smo).print();
   l.value("move.rms.tracking_error", c.rms_tracking_error).print();
   l.value("move.max.tracking_error", c.max_tracking_error).print();
+  l.text("move.bad_samples = ").dec(c.bad_samples).print();
+  l.text("move.estimator_resets = ").dec(c.resets).print();
   l.text("# sizeof ClosedLoop<float> = ").dec(static_cast<std::int64_t>(sizeof(Loop))).print();
   l.text("# sizeof DriveIsr (encoder, 4 estimators, controller) = ").dec(static_cast<std::int64_t>(sizeof(DriveIsr))).print();
   const unsigned long stack = fw::stack_used();
@@ -277,7 +319,7 @@ int main() {
     fw::write("check: FAIL isr digest differs from the closed loop\n");
     ++failures;
   }
-  if (!a.finite) {
+  if (!a.finite || !c.finite || c.bad_samples != 25 || c.resets != 1) {
     fw::write("check: FAIL non-finite voltage or estimate\n");
     ++failures;
   }

@@ -94,19 +94,22 @@ with open(os.environ["SU"]) as f:
         m = re.search(r"(fw_\w+)\(", sig)
         if m:
             stack[m.group(1)] = (int(nbytes), kind)
-calls, current = {}, None
+calls, insns, current = {}, {}, None
 for line in open(os.path.join(os.environ["TMP"], "objdump")).read().splitlines():
     m = re.match(r"^[0-9a-f]+ <(\w+)>:", line)
     if m:
         current = m.group(1)
         calls.setdefault(current, [])
+        insns[current] = 0
         continue
+    if current and re.match(r"^\s+[0-9a-f]+:\t", line):
+        insns[current] += 1
     m = re.search(r"R_ARM_THM_(?:CALL|JUMP24)\s+(\S+)", line)
     if m and current and m.group(1) not in calls[current]:
         calls[current].append(m.group(1))
 
-print("| part | function | `.text` [bytes] | stack frame [bytes] | calls out of line |")
-print("| --- | --- | ---: | ---: | --- |")
+print("| part | function | `.text` [bytes] | instructions | stack frame [bytes] | calls out of line |")
+print("| --- | --- | ---: | ---: | ---: | --- |")
 for part, sym, what in rows:
     size = sizes.get(sym)
     st = stack.get(sym)
@@ -114,7 +117,7 @@ for part, sym, what in rows:
     shown = "none"
     if callees:
         shown = ", ".join(f"`{c}`" for c in callees) + f" ({closure_size(callees)} B with their callees)"
-    print(f"| {part} | {what} | {size if size is not None else '?'} | "
+    print(f"| {part} | {what} | {size if size is not None else '?'} | {insns.get(sym, '?')} | "
           f"{(str(st[0]) + ('' if st[1] == 'static' else ' (' + st[1] + ')')) if st else '?'} | {shown} |")
 text, data, bss = os.environ["IMAGE_SIZE"].split()
 print()
