@@ -13,4 +13,4 @@ ctest --test-dir "$build" --output-on-failure -j "$jobs"
 
 echo "== Python: pytest"
 cd "$root"
-python -m pytest tests -q -p no:cacheprovider "$@"
+pytest tests -q -p no:cacheprovider "$@"

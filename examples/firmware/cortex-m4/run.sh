@@ -79,6 +79,7 @@ else
   fail "build: host (log: $build/host.log)"
 fi
 for side in m4 host; do
+  : >"$build/$side-headers.log"
   if [[ -f "$build/$side/CMakeCache.txt" ]] && build_targets "$build/$side" "$build/$side-headers.log" fw_header_check; then
     pass "headers ($side): every header alone and every template for float and double, -Wall -Wextra -Werror -Wconversion -Wdouble-promotion"
   else

@@ -32,6 +32,8 @@ toolchain=$(arm-none-eabi-g++ --version | head -n 1)
 newlib=$(dpkg-query -W -f='${Version}' libnewlib-arm-none-eabi 2>/dev/null || echo unknown)
 flags=$(grep -o '"-std[^"]*"' "$here/flags.cmake" | head -n 1 | tr -d '"')
 warnings=$(grep -o 'WARNINGS "[^"]*"' "$here/flags.cmake" | sed 's/WARNINGS //' | tr -d '"')
+revision="commit $(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"
+if [[ -n "$(git -C "$root" status --porcelain -- cpp/include 2>/dev/null)" ]]; then revision+=" with uncommitted changes"; fi
 stack_hw=""
 if [[ -f "$build/../mcu.txt" ]]; then stack_hw=$(grep -o 'stack high-water mark = [0-9]*' "$build/../mcu.txt" | awk '{print $NF}' || true); fi
 
@@ -140,8 +142,8 @@ built with \`examples/firmware/cortex-m4/arm-none-eabi.cmake\`; sizes from
 \`arm-none-eabi-nm --size-sort -S -C\` on the object, stack from \`-fstack-usage\` (the frame of the
 function: \`static\` means exact, no dynamic allocation). Callees left out of line (libm, libgcc)
 are listed with the size they and their own callees take in the linked demo image; their stack
-comes on top of the frame. The estimator
-and controller steps are straight-line float code: no calls, no stack, no double.
+comes on top of the frame. The estimator and controller steps are straight-line float code: no
+calls, no stack, no double. Core headers: $revision.
 
 $table"
 echo "$section"
