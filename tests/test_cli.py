@@ -37,8 +37,10 @@ def _main(runner, args):
     return r
 
 
-def test_python_m_servo_cli_help():
-    p = subprocess.run([sys.executable, "-m", "servo_cli", "--help"], capture_output=True, text=True, timeout=60)
+def test_python_m_servo_cli_help(tmp_path):
+    # run outside the source tree, so the installed package (with its extension) is the one found
+    p = subprocess.run([sys.executable, "-m", "servo_cli", "--help"], capture_output=True, text=True, timeout=60,
+                       cwd=tmp_path)
     assert p.returncode == 0
     for command in ("simulate", "info", "plot", "replay"):
         assert command in p.stdout

@@ -13,6 +13,8 @@
 /// a series (p dt <= 1), which avoids the cancellation of the closed forms. All in double, at
 /// set-up only.
 
+#include <cmath>
+
 namespace servo_uio {
 
 struct DoublePoleDiscretisation {

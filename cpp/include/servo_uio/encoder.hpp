@@ -69,7 +69,9 @@ class Encoder {
   EncoderReading<Scalar> quantise(Scalar position) const noexcept {
     EncoderReading<Scalar> r;
     if (params_.resolution > Scalar(0)) {
-      r.counts = static_cast<std::int64_t>(std::llround(position / params_.resolution));
+      // lround (long): on a 32-bit MCU llround pulls in ~1.7 KB of soft-double helpers; +-2^31
+      // counts cover +-214 m at 0.1 um.
+      r.counts = static_cast<std::int64_t>(std::lround(position / params_.resolution));
       r.position = static_cast<Scalar>(r.counts) * params_.resolution;
     } else {
       r.position = position;

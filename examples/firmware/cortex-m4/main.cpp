@@ -12,7 +12,8 @@
 ///    It must give run 1's bits: the ISR is exactly what ClosedLoop does for one sample;
 /// 3. the ISR on a point-to-point move whose simulated world needs no libm result, so that
 ///    the MCU and the host must agree bit for bit even though newlib's and glibc's sinf, cosf,
-///    expf differ in the last bit (runs 1-2 call them in the plant and the reference).
+///    expf differ in the last bit (runs 1-2 call them in the plant and the reference); with
+///    a load step and two bursts of non-finite encoder readings (the ISR's bad-sample policy).
 ///
 /// Output: `name = value` lines (compared with the other platform), `#` lines (informative).
 
@@ -30,7 +31,7 @@ namespace {
 using Loop = servo_uio::ClosedLoop<float>;
 constexpr std::int64_t kSamples = 20000;  // 2 s at 10 kHz
 
-/// The drive-10khz scenario: 10 kHz sampling, 10 RK4 substeps, 0.1 um encoder, 250 V limit,
+/// The drive-10khz scenario: 10 kHz sampling, 10 RK4 substeps, 0.1 um encoder, 200 V limit,
 /// the UIO compensating. Everything else at the defaults (docs/design.md).
 Loop::Params drive_10khz() noexcept {
   Loop::Params p;
@@ -38,14 +39,15 @@ Loop::Params drive_10khz() noexcept {
   p.plant.substeps = 10;
   p.measurement = servo_uio::Measurement::encoder;
   p.encoder_resolution = 1e-7f;
-  p.voltage_limit = 250.0f;
+  p.voltage_limit = 200.0f;
   p.compensation = servo_uio::EstimatorKind::uio;
   return p;
 }
 
 /// What the 10 kHz control interrupt of a drive does, built from the headers a firmware links:
 /// the encoder difference, the four estimators (the UIO compensates; the others run alongside,
-/// as in ClosedLoop), the controller and the saturation. No allocation, no checks in `step`.
+/// as in ClosedLoop), the controller and the saturation. No allocation; the one check is on
+/// the measurement (bad samples, below), since the headers' `step`s check nothing.
 class DriveIsr {
  public:
   explicit DriveIsr(const Loop::Params& p) noexcept
