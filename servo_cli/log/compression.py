@@ -17,7 +17,9 @@ def _lz4_frame():
     try:
         import lz4.frame
     except ImportError:  # pragma: no cover - lz4 is installed in the test environment
-        raise ValueError("lz4 chunk compression needs the 'lz4' package (pip install lz4)") from None
+        raise ValueError(
+            "lz4 chunk compression needs the 'lz4' package (pip install lz4)"
+        ) from None
     return lz4.frame
 
 
@@ -38,14 +40,18 @@ def make_compressor(compression: str, level: int | None = None) -> Callable[[mem
         def compress(data: memoryview) -> bytes:
             cctx = getattr(local, "cctx", None)
             if cctx is None:
-                cctx = local.cctx = zstandard.ZstdCompressor(level=lvl, write_content_size=True, threads=0)
+                cctx = local.cctx = zstandard.ZstdCompressor(
+                    level=lvl, write_content_size=True, threads=0
+                )
             return cctx.compress(data)
 
         return compress
     if compression == "lz4":
         frame = _lz4_frame()
         lvl = 0 if level is None else level
-        return lambda data: frame.compress(data, compression_level=lvl, content_checksum=False, store_size=True)
+        return lambda data: frame.compress(
+            data, compression_level=lvl, content_checksum=False, store_size=True
+        )
     if compression == "":
         return bytes
     raise ValueError(f"unknown chunk compression {compression!r}; expected one of {COMPRESSIONS}")

@@ -21,7 +21,13 @@ from .gather import gather
 from .records import RecordError
 from .schema import MESSAGE_ENCODING, SCHEMA_ENCODING, MessageSchema
 
-__all__ = ["DecoderFactory", "FixedLayoutCdrDecoder", "PayloadDecoder", "decoder_for", "fixed_layout_factory"]
+__all__ = [
+    "DecoderFactory",
+    "FixedLayoutCdrDecoder",
+    "PayloadDecoder",
+    "decoder_for",
+    "fixed_layout_factory",
+]
 
 #: Largest trailing padding accepted after a fixed-layout CDR body.
 MAX_TRAILING_PADDING = 7
@@ -65,7 +71,9 @@ class FixedLayoutCdrDecoder:
 
         def layout(order: str) -> np.dtype:
             formats = ["u1", "u1", *(body.fields[n][0].newbyteorder(order) for n in body.names)]
-            return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": size})
+            return np.dtype(
+                {"names": names, "formats": formats, "offsets": offsets, "itemsize": size}
+            )
 
         self._le = layout("<")
         self._be = layout(">")
@@ -105,10 +113,17 @@ class FixedLayoutCdrDecoder:
 
 
 def fixed_layout_factory(channel: ChannelInfo) -> FixedLayoutCdrDecoder:
-    """The fixed-layout decoder for a channel, or :class:`UnsupportedChannelError` saying why not."""
+    """The fixed-layout decoder for ``channel``.
+
+    Raises
+    ------
+    UnsupportedChannelError
+        Saying why the channel is not fixed-layout CDR.
+    """
     if channel.message_encoding != MESSAGE_ENCODING:
         raise UnsupportedChannelError(
-            channel.topic, f"message encoding {channel.message_encoding!r} is not {MESSAGE_ENCODING!r}"
+            channel.topic,
+            f"message encoding {channel.message_encoding!r} is not {MESSAGE_ENCODING!r}",
         )
     if channel.schema_encoding != SCHEMA_ENCODING:
         raise UnsupportedChannelError(
@@ -122,7 +137,9 @@ def fixed_layout_factory(channel: ChannelInfo) -> FixedLayoutCdrDecoder:
             "types): it needs the general decoder, which is not available yet",
         )
     if "log_time" in schema.field_names:
-        raise UnsupportedChannelError(channel.topic, "a field named 'log_time' clashes with the time column")
+        raise UnsupportedChannelError(
+            channel.topic, "a field named 'log_time' clashes with the time column"
+        )
     return FixedLayoutCdrDecoder(schema)
 
 

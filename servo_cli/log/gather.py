@@ -27,7 +27,10 @@ def gather(buf: np.ndarray, offsets: np.ndarray, dtype: np.dtype) -> np.ndarray:
         return np.empty(0, dtype)
     lo, hi = int(offsets.min()), int(offsets.max())
     if lo < 0 or hi + width > buf.shape[0]:
-        raise RecordError(f"a {width}-byte item at offset {lo if lo < 0 else hi} runs past the {buf.shape[0]}-byte buffer")
+        raise RecordError(
+            f"a {width}-byte item at offset {lo if lo < 0 else hi} runs past the "
+            f"{buf.shape[0]}-byte buffer"
+        )
     first = int(offsets[0])
     if n == 1:
         return np.ndarray((1,), dtype, buffer=buf, offset=first)

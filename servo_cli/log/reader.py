@@ -12,8 +12,8 @@ from __future__ import annotations
 import os
 import threading
 import zlib
-from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -159,9 +159,13 @@ class LogReader:
         """
         matches = [ch for ch in self._channels.values() if ch.topic == topic]
         if not matches:
-            raise ValueError(f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}")
+            raise ValueError(
+                f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}"
+            )
         if len(matches) > 1:
-            raise ValueError(f"{self.path}: topic {topic!r} has {len(matches)} channels; not supported")
+            raise ValueError(
+                f"{self.path}: topic {topic!r} has {len(matches)} channels; not supported"
+            )
         return matches[0]
 
     @property
@@ -223,17 +227,23 @@ class LogReader:
         LogFormatError
             On a malformed chunk or message, or a CRC mismatch.
         """
-        plan = self._plan(topics, fields)  # raises here, at the call, for unknown or unsupported topics
+        plan = self._plan(
+            topics, fields
+        )  # raises here, at the call, for unknown or unsupported topics
         wanted = {ch.id for ch, _, _ in plan.values()}
         segments = [
             s
             for s in sorted(self._segments, key=lambda s: (s.start_time, s.offset))
-            if not (s.is_chunk and s.message_index_offsets and not wanted & set(s.message_index_offsets))
+            if not (
+                s.is_chunk and s.message_index_offsets and not wanted & set(s.message_index_offsets)
+            )
         ]
         return self._blocks(segments, plan)
 
     def _blocks(
-        self, segments: list[_Segment], plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]]
+        self,
+        segments: list[_Segment],
+        plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]],
     ) -> Iterator[dict[str, dict[str, np.ndarray]]]:
         if not self.prefetch or len(segments) < 2:
             for segment in segments:
@@ -272,10 +282,12 @@ class LogReader:
                 for name, arr in arrays.items():
                     out[topic].setdefault(name, []).append(arr)
         result: dict[str, dict[str, np.ndarray]] = {}
-        for topic, (ch, decoder, names) in plan.items():
+        for topic, (_, decoder, names) in plan.items():
             dtypes = {TIME_KEY: np.dtype(np.int64), **_field_dtypes(decoder, names)}
             result[topic] = {
-                name: np.concatenate(out[topic][name]) if out[topic].get(name) else np.empty(0, dtypes.get(name))
+                name: np.concatenate(out[topic][name])
+                if out[topic].get(name)
+                else np.empty(0, dtypes.get(name))
                 for name in (TIME_KEY, *names)
             }
         return result
@@ -294,7 +306,9 @@ class LogReader:
                 self._file.seek(offset)
                 data = self._file.read(size)
         if len(data) != size:
-            raise self._fail(f"truncated: {what} at offset {offset} needs {size} bytes, file has {len(data)}")
+            raise self._fail(
+                f"truncated: {what} at offset {offset} needs {size} bytes, file has {len(data)}"
+            )
         return data
 
     def _open(self) -> None:
@@ -305,16 +319,23 @@ class LogReader:
         self._segments: list[_Segment] = []
         if self._file.read(len(MAGIC)) != MAGIC:
             raise self._fail("not an MCAP file (bad leading magic)")
-        op, length = RECORD_PREFIX.unpack(self._read_at(len(MAGIC), RECORD_PREFIX.size, "Header record"))
+        op, length = RECORD_PREFIX.unpack(
+            self._read_at(len(MAGIC), RECORD_PREFIX.size, "Header record")
+        )
         if op != Opcode.HEADER:
             raise self._fail(f"first record has opcode 0x{op:02x}, not Header")
         if length > self._size - len(MAGIC) - RECORD_PREFIX.size:
             raise self._fail("truncated: the Header record runs past the end of the file")
-        self.header = self._decode(HeaderRecord, self._read_at(len(MAGIC) + RECORD_PREFIX.size, length, "Header"))
+        self.header = self._decode(
+            HeaderRecord, self._read_at(len(MAGIC) + RECORD_PREFIX.size, length, "Header")
+        )
         self._data_start = len(MAGIC) + RECORD_PREFIX.size + length
 
         footer_at = self._size - len(MAGIC) - FOOTER_SIZE
-        if footer_at < self._data_start or self._read_at(self._size - len(MAGIC), len(MAGIC), "magic") != MAGIC:
+        if (
+            footer_at < self._data_start
+            or self._read_at(self._size - len(MAGIC), len(MAGIC), "magic") != MAGIC
+        ):
             raise self._fail("truncated: the file does not end with the MCAP footer and magic")
         raw_footer = self._read_at(footer_at, FOOTER_SIZE, "Footer")
         op, length = RECORD_PREFIX.unpack_from(raw_footer)
@@ -347,7 +368,9 @@ class LogReader:
             op, length = RECORD_PREFIX.unpack_from(view, pos)
             end = pos + RECORD_PREFIX.size + length
             if end > len(data):
-                raise self._fail(f"record at offset {base + pos} (opcode 0x{op:02x}) has a bad length {length}")
+                raise self._fail(
+                    f"record at offset {base + pos} (opcode 0x{op:02x}) has a bad length {length}"
+                )
             yield base + pos, op, view[pos + RECORD_PREFIX.size : end]
             pos = end
 
@@ -364,7 +387,10 @@ class LogReader:
         if self.validate_crc and footer.summary_crc:
             crc = zlib.crc32(raw_footer[: RECORD_PREFIX.size + 16], zlib.crc32(summary))
             if crc != footer.summary_crc:
-                raise self._fail(f"summary CRC mismatch (stored 0x{footer.summary_crc:08x}, computed 0x{crc:08x})")
+                raise self._fail(
+                    f"summary CRC mismatch (stored 0x{footer.summary_crc:08x}, "
+                    f"computed 0x{crc:08x})"
+                )
         chunk_indexes: list[ChunkIndexRecord] = []
         metadata_indexes: list[MetadataIndexRecord] = []
         for _, op, content in self._records(summary, start):
@@ -391,7 +417,11 @@ class LogReader:
             or stats.metadata_count != len(metadata_indexes)
             or (stats.message_count and not chunk_indexes)
             or not indexed
-            or any(cid not in self._channel_recs for ci in chunk_indexes for cid in ci.message_index_offsets)
+            or any(
+                cid not in self._channel_recs
+                for ci in chunk_indexes
+                for cid in ci.message_index_offsets
+            )
         ):
             return None
         for ci in chunk_indexes:
@@ -410,7 +440,9 @@ class LogReader:
             raw = self._read_at(mi.offset, mi.length, "Metadata record")
             op, length = RECORD_PREFIX.unpack_from(raw)
             if op != Opcode.METADATA or length != mi.length - RECORD_PREFIX.size:
-                raise self._fail(f"MetadataIndex {mi.name!r} points at offset {mi.offset}, not a Metadata record")
+                raise self._fail(
+                    f"MetadataIndex {mi.name!r} points at offset {mi.offset}, not a Metadata record"
+                )
             rec = self._decode(MetadataRecord, raw[RECORD_PREFIX.size :])
             self._metadata[rec.name] = rec.metadata
         if stats.message_count and not stats.channel_message_counts:
@@ -423,7 +455,10 @@ class LogReader:
         for cid, rec in self._channel_recs.items():
             schema = self._schema_recs.get(rec.schema_id)
             if rec.schema_id and schema is None:
-                raise self._fail(f"channel {rec.topic!r} refers to schema {rec.schema_id}, which is not in the file")
+                raise self._fail(
+                    f"channel {rec.topic!r} refers to schema {rec.schema_id}, "
+                    "which is not in the file"
+                )
             self._channels[cid] = ChannelInfo(
                 id=cid,
                 topic=rec.topic,
@@ -454,7 +489,10 @@ class LogReader:
                 raise self._fail(f"truncated: record prefix at offset {pos}")
             op, length = RECORD_PREFIX.unpack(prefix)
             if length > end - pos - RECORD_PREFIX.size:
-                raise self._fail(f"record at offset {pos} (opcode 0x{op:02x}) runs past the data section (truncated?)")
+                raise self._fail(
+                    f"record at offset {pos} (opcode 0x{op:02x}) runs past the data section "
+                    "(truncated?)"
+                )
             size = RECORD_PREFIX.size + length
             if op == Opcode.DATA_END:
                 break
@@ -466,7 +504,11 @@ class LogReader:
                 cid = int.from_bytes(head[:2], "little")
                 t = int.from_bytes(head[6:14], "little")
                 counts[cid] = counts.get(cid, 0) + 1
-                if loose is None or loose.length + size > _LOOSE_SPAN or loose.offset + loose.length != pos:
+                if (
+                    loose is None
+                    or loose.length + size > _LOOSE_SPAN
+                    or loose.offset + loose.length != pos
+                ):
                     loose = _Segment(t, t, pos, 0, False)
                     self._segments.append(loose)
                 loose.length += size
@@ -475,7 +517,9 @@ class LogReader:
             elif op == Opcode.CHUNK:
                 head = self._decode(ChunkHeader, f.read(min(length, 4096)))
                 f.seek(pos + size)
-                last_chunk = _Segment(head.message_start_time, head.message_end_time, pos, size, True)
+                last_chunk = _Segment(
+                    head.message_start_time, head.message_end_time, pos, size, True
+                )
                 self._segments.append(last_chunk)
             elif op == Opcode.MESSAGE_INDEX:
                 content = f.read(length)
@@ -502,11 +546,15 @@ class LogReader:
             pos += size
         for seg in self._segments:
             indexed = seg.message_index_offsets
-            if seg.is_chunk and (not indexed or any(cid not in self._channel_recs for cid in indexed)):
+            if seg.is_chunk and (
+                not indexed or any(cid not in self._channel_recs for cid in indexed)
+            ):
                 self._scan_chunk(seg, counts, count_messages=not indexed)
         return counts
 
-    def _scan_chunk(self, segment: _Segment, counts: dict[int, int], *, count_messages: bool) -> None:
+    def _scan_chunk(
+        self, segment: _Segment, counts: dict[int, int], *, count_messages: bool
+    ) -> None:
         """Collect the Schema and Channel records inside a chunk (and count its messages)."""
         data = np.frombuffer(self._load(segment), np.uint8)
         try:
@@ -514,7 +562,11 @@ class LogReader:
         except RecordError as err:
             raise self._fail(f"Chunk at offset {segment.offset}: {err}") from None
         definitions = np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL))
-        for at, op, length in zip(offsets[definitions].tolist(), opcodes[definitions].tolist(), lengths[definitions].tolist()):
+        for at, op, length in zip(
+            offsets[definitions].tolist(),
+            opcodes[definitions].tolist(),
+            lengths[definitions].tolist(),
+        ):
             if op == Opcode.SCHEMA:
                 rec = self._decode(SchemaRecord, data[at + 9 : at + 9 + length].tobytes())
                 self._schema_recs[rec.id] = rec
@@ -542,7 +594,10 @@ class LogReader:
             names = tuple(fields.pop(topic)) if topic in fields else decoder.field_names
             unknown = [n for n in names if n not in decoder.field_names]
             if unknown:
-                raise ValueError(f"{self.path}: topic {topic!r} has no fields {unknown}; fields: {list(decoder.field_names)}")
+                raise ValueError(
+                    f"{self.path}: topic {topic!r} has no fields {unknown}; "
+                    f"fields: {list(decoder.field_names)}"
+                )
             plan[topic] = (ch, decoder, names)
         if fields:
             raise ValueError(f"{self.path}: fields given for topics not read: {sorted(fields)}")
@@ -550,35 +605,49 @@ class LogReader:
 
     def _load(self, segment: _Segment) -> bytes:
         """The uncompressed records of a segment, checked."""
-        raw = self._read_at(segment.offset, segment.length, "Chunk record" if segment.is_chunk else "records")
+        raw = self._read_at(
+            segment.offset, segment.length, "Chunk record" if segment.is_chunk else "records"
+        )
         if not segment.is_chunk:
             return raw
         op, length = RECORD_PREFIX.unpack_from(raw)
         if op != Opcode.CHUNK or length != segment.length - RECORD_PREFIX.size:
-            raise self._fail(f"chunk index points at offset {segment.offset}, which is not a Chunk record of that length")
+            raise self._fail(
+                f"chunk index points at offset {segment.offset}, "
+                "which is not a Chunk record of that length"
+            )
         head = self._decode(ChunkHeader, memoryview(raw)[RECORD_PREFIX.size :])
         if head.header_size + head.compressed_size != segment.length:
-            raise self._fail(f"Chunk at offset {segment.offset}: records length {head.compressed_size} does not fit the record")
+            raise self._fail(
+                f"Chunk at offset {segment.offset}: records length {head.compressed_size} "
+                "does not fit the record"
+            )
         body = memoryview(raw)[head.header_size :]
         decompress = self._decompressors.get(head.compression)
         if decompress is None:
             try:
-                decompress = self._decompressors[head.compression] = make_decompressor(head.compression)
+                decompress = self._decompressors[head.compression] = make_decompressor(
+                    head.compression
+                )
             except ValueError as err:
                 raise self._fail(f"Chunk at offset {segment.offset}: {err}") from None
         try:
             records = decompress(body, head.uncompressed_size)
         except Exception as err:  # zstd/lz4 errors have library-specific types
-            raise self._fail(f"Chunk at offset {segment.offset}: {head.compression} decompression failed: {err}") from None
+            raise self._fail(
+                f"Chunk at offset {segment.offset}: {head.compression} decompression failed: {err}"
+            ) from None
         if len(records) != head.uncompressed_size:
             raise self._fail(
-                f"Chunk at offset {segment.offset}: decompressed to {len(records)} bytes, header says {head.uncompressed_size}"
+                f"Chunk at offset {segment.offset}: decompressed to {len(records)} bytes, "
+                f"header says {head.uncompressed_size}"
             )
         if self.validate_crc and head.uncompressed_crc:
             crc = zlib.crc32(records)
             if crc != head.uncompressed_crc:
                 raise self._fail(
-                    f"Chunk at offset {segment.offset}: CRC mismatch (stored 0x{head.uncompressed_crc:08x}, computed 0x{crc:08x})"
+                    f"Chunk at offset {segment.offset}: CRC mismatch "
+                    f"(stored 0x{head.uncompressed_crc:08x}, computed 0x{crc:08x})"
                 )
         return records
 
@@ -598,7 +667,9 @@ class LogReader:
         ids = gather(data, msgs + 9, np.dtype("<u2")) if msgs.size else np.empty(0, np.uint16)
         return {cid: (msgs[ids == cid], None) for cid in wanted}
 
-    def _indexed_offsets(self, segment: _Segment, wanted: set[int]) -> dict[int, tuple[np.ndarray, np.ndarray | None]]:
+    def _indexed_offsets(
+        self, segment: _Segment, wanted: set[int]
+    ) -> dict[int, tuple[np.ndarray, np.ndarray | None]]:
         region_start = segment.offset + segment.length
         region = None
         out: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
@@ -610,19 +681,28 @@ class LogReader:
             rel = where - region_start
             if 0 <= rel and rel + 15 <= segment.message_index_length:
                 if region is None:
-                    region = self._read_at(region_start, segment.message_index_length, "MessageIndex records")
+                    region = self._read_at(
+                        region_start, segment.message_index_length, "MessageIndex records"
+                    )
                 buf, at = region, rel
             else:
                 buf, at = self._read_at(where, 15, "MessageIndex record"), 0
             op, length = RECORD_PREFIX.unpack_from(buf, at)
             channel = int.from_bytes(buf[at + 9 : at + 11], "little")
             array_len = int.from_bytes(buf[at + 11 : at + 15], "little")
-            if op != Opcode.MESSAGE_INDEX or channel != cid or array_len % 16 or array_len + 6 > length:
+            if (
+                op != Opcode.MESSAGE_INDEX
+                or channel != cid
+                or array_len % 16
+                or array_len + 6 > length
+            ):
                 raise self._fail(f"bad MessageIndex record for channel {cid} at offset {where}")
             if buf is region and at + 15 + array_len <= len(region):
                 entries = np.frombuffer(region, np.dtype("<u8"), array_len // 8, at + 15)
             else:
-                entries = np.frombuffer(self._read_at(where + 15, array_len, "MessageIndex entries"), np.dtype("<u8"))
+                entries = np.frombuffer(
+                    self._read_at(where + 15, array_len, "MessageIndex entries"), np.dtype("<u8")
+                )
             entries = entries.reshape(-1, 2)
             offsets = entries[:, 1].astype(np.int64)
             times = entries[:, 0]
@@ -651,23 +731,35 @@ class LogReader:
                 raise self._fail(f"{where}: {topic}: {err}") from None
             if offsets.size:
                 if np.any(head["op"] != Opcode.MESSAGE) or np.any(head["channel"] != ch.id):
-                    raise self._fail(f"{where}: {topic}: message index points at a record that is not a Message on channel {ch.id}")
+                    raise self._fail(
+                        f"{where}: {topic}: message index points at a record that is not "
+                        f"a Message on channel {ch.id}"
+                    )
                 lengths = head["len"]
-                if int(lengths.min()) < 22 or np.any(lengths > (data.shape[0] - offsets - 9).astype(np.uint64)):
+                if int(lengths.min()) < 22 or np.any(
+                    lengths > (data.shape[0] - offsets - 9).astype(np.uint64)
+                ):
                     raise self._fail(f"{where}: {topic}: a Message record has a bad length")
                 times = head["log_time"]
                 if int(times.max()) > np.iinfo(np.int64).max:
                     raise self._fail(f"{where}: {topic}: log_time beyond 2**63 ns")
                 if index_times is not None and not np.array_equal(index_times, times):
-                    raise self._fail(f"{where}: {topic}: MessageIndex times differ from the messages' log_time")
+                    raise self._fail(
+                        f"{where}: {topic}: MessageIndex times differ from the messages' log_time"
+                    )
                 try:
-                    columns = decoder.decode(data, offsets + 31, lengths.astype(np.int64) - 22, names)
+                    columns = decoder.decode(
+                        data, offsets + 31, lengths.astype(np.int64) - 22, names
+                    )
                 except RecordError as err:
                     raise self._fail(f"{where}: {topic}: {err}") from None
                 block[topic] = {TIME_KEY: times.astype(np.int64), **columns}
             else:
                 dtypes = _field_dtypes(decoder, names)
-                block[topic] = {TIME_KEY: np.empty(0, np.int64), **{n: np.empty(0, dtypes.get(n)) for n in names}}
+                block[topic] = {
+                    TIME_KEY: np.empty(0, np.int64),
+                    **{n: np.empty(0, dtypes.get(n)) for n in names},
+                }
         return block
 
 
@@ -676,4 +768,3 @@ def _field_dtypes(decoder: PayloadDecoder, names: Sequence[str]) -> dict[str, np
     if schema is None:
         return {}
     return {n: schema.dtype.fields[n][0].newbyteorder("=") for n in names}
-

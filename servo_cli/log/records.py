@@ -101,7 +101,9 @@ class Cursor:
 
     def take(self, n: int) -> memoryview:
         if n > len(self.buf) - self.pos:
-            raise RecordError(f"{self.what} record is too short (needs {self.pos + n} bytes, has {len(self.buf)})")
+            raise RecordError(
+                f"{self.what} record is too short (needs {self.pos + n} bytes, has {len(self.buf)})"
+            )
         out = self.buf[self.pos : self.pos + n]
         self.pos += n
         return out
@@ -177,7 +179,10 @@ class FooterRecord:
     _FMT = struct.Struct("<QQI")
 
     def encode(self) -> bytes:
-        return record(Opcode.FOOTER, self._FMT.pack(self.summary_start, self.summary_offset_start, self.summary_crc))
+        return record(
+            Opcode.FOOTER,
+            self._FMT.pack(self.summary_start, self.summary_offset_start, self.summary_crc),
+        )
 
     @classmethod
     def decode(cls, content: bytes | memoryview) -> FooterRecord:
@@ -211,7 +216,9 @@ class ChannelRecord:
 
     def encode(self) -> bytes:
         body = struct.pack("<HH", self.id, self.schema_id) + enc_str(self.topic)
-        return record(Opcode.CHANNEL, body + enc_str(self.message_encoding) + enc_map_str(self.metadata))
+        return record(
+            Opcode.CHANNEL, body + enc_str(self.message_encoding) + enc_map_str(self.metadata)
+        )
 
     @classmethod
     def decode(cls, content: bytes | memoryview) -> ChannelRecord:
@@ -234,9 +241,16 @@ class ChunkHeader:
 
     def encode(self) -> bytes:
         """Record prefix and fields up to (including) the records' u64 length."""
-        body = self._FMT.pack(
-            self.message_start_time, self.message_end_time, self.uncompressed_size, self.uncompressed_crc
-        ) + enc_str(self.compression) + struct.pack("<Q", self.compressed_size)
+        body = (
+            self._FMT.pack(
+                self.message_start_time,
+                self.message_end_time,
+                self.uncompressed_size,
+                self.uncompressed_crc,
+            )
+            + enc_str(self.compression)
+            + struct.pack("<Q", self.compressed_size)
+        )
         return RECORD_PREFIX.pack(Opcode.CHUNK, len(body) + self.compressed_size) + body
 
     @property
@@ -267,7 +281,13 @@ class ChunkIndexRecord:
 
     def encode(self) -> bytes:
         body = (
-            struct.pack("<QQQQ", self.message_start_time, self.message_end_time, self.chunk_start_offset, self.chunk_length)
+            struct.pack(
+                "<QQQQ",
+                self.message_start_time,
+                self.message_end_time,
+                self.chunk_start_offset,
+                self.chunk_length,
+            )
             + enc_map_u16_u64(self.message_index_offsets)
             + struct.pack("<Q", self.message_index_length)
             + enc_str(self.compression)
@@ -339,7 +359,9 @@ class MetadataIndexRecord:
     name: str
 
     def encode(self) -> bytes:
-        return record(Opcode.METADATA_INDEX, struct.pack("<QQ", self.offset, self.length) + enc_str(self.name))
+        return record(
+            Opcode.METADATA_INDEX, struct.pack("<QQ", self.offset, self.length) + enc_str(self.name)
+        )
 
     @classmethod
     def decode(cls, content: bytes | memoryview) -> MetadataIndexRecord:
@@ -356,7 +378,10 @@ class SummaryOffsetRecord:
     _FMT = struct.Struct("<BQQ")
 
     def encode(self) -> bytes:
-        return record(Opcode.SUMMARY_OFFSET, self._FMT.pack(self.group_opcode, self.group_start, self.group_length))
+        return record(
+            Opcode.SUMMARY_OFFSET,
+            self._FMT.pack(self.group_opcode, self.group_start, self.group_length),
+        )
 
     @classmethod
     def decode(cls, content: bytes | memoryview) -> SummaryOffsetRecord:
@@ -369,4 +394,6 @@ def encode_data_end(data_section_crc: int) -> bytes:
 
 def message_index_prefix(channel_id: int, n_entries: int) -> bytes:
     """Record prefix, channel id and array length of a MessageIndex of ``n_entries`` entries."""
-    return RECORD_PREFIX.pack(Opcode.MESSAGE_INDEX, 6 + 16 * n_entries) + struct.pack("<HI", channel_id, 16 * n_entries)
+    return RECORD_PREFIX.pack(Opcode.MESSAGE_INDEX, 6 + 16 * n_entries) + struct.pack(
+        "<HI", channel_id, 16 * n_entries
+    )

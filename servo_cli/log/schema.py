@@ -87,7 +87,9 @@ class MessageSchema:
             raise ValueError(f"schema name must be a non-empty string without spaces: {name!r}")
         pairs = tuple((str(n), str(t)) for n, t in fields)
         if not pairs:
-            raise ValueError(f"schema {name!r} has no fields (an empty ROS 2 message is not fixed-layout here)")
+            raise ValueError(
+                f"schema {name!r} has no fields (an empty ROS 2 message is not fixed-layout here)"
+            )
         seen: set[str] = set()
         for fname, ftype in pairs:
             if not _FIELD_NAME.match(fname):

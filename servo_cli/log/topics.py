@@ -43,9 +43,7 @@ DISTURBANCE = MessageSchema(
     "servo_uio/msg/Disturbance", _f64("total", "friction", "ripple", "load")
 )
 #: ``/reference``: the desired trajectory and its analytic derivatives.
-REFERENCE = MessageSchema(
-    "servo_uio/msg/Reference", _f64("position", "velocity", "acceleration")
-)
+REFERENCE = MessageSchema("servo_uio/msg/Reference", _f64("position", "velocity", "acceleration"))
 #: ``/estimate/<name>``: one estimator's disturbance estimate ``F_hat(t_n)``.
 FORCE_ESTIMATE = MessageSchema("servo_uio/msg/ForceEstimate", _f64("force"))
 #: ``/control``: the terms of the control law (22) and the saturated voltage.

@@ -20,7 +20,9 @@ _SCAN = 128  # records scanned one at a time before looking for a period
 _MAX_PERIOD = 64
 
 
-def walk_records(data: bytes | memoryview | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def walk_records(
+    data: bytes | memoryview | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Offsets, opcodes and content lengths of the records that exactly tile ``data``.
 
     Returns
@@ -48,7 +50,9 @@ def walk_records(data: bytes | memoryview | np.ndarray) -> tuple[np.ndarray, np.
         s_len: list[int] = []
         while pos < n and len(s_off) < _SCAN:
             if n - pos < RECORD_PREFIX.size:
-                raise RecordError(f"record prefix at offset {pos} is truncated ({n - pos} bytes left)")
+                raise RecordError(
+                    f"record prefix at offset {pos} is truncated ({n - pos} bytes left)"
+                )
             op, length = RECORD_PREFIX.unpack_from(view, pos)
             if length > n - pos - RECORD_PREFIX.size:
                 raise RecordError(
@@ -108,7 +112,9 @@ def _extend(
             first_bad = min(first_bad, int(bad[0]) * q + j)
     if first_bad == 0:
         return pos
-    grid = (pos + np.arange(rows, dtype=np.int64)[:, None] * row + intra[None, :]).ravel()[:first_bad]
+    grid = (pos + np.arange(rows, dtype=np.int64)[:, None] * row + intra[None, :]).ravel()[
+        :first_bad
+    ]
     offs.append(grid)
     ops.append(np.resize(p_ops, first_bad))
     lens.append(np.resize(p_lens, first_bad))

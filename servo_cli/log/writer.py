@@ -88,8 +88,15 @@ class _RowLayout:
         pos = 0
         for k, ch in enumerate(channels):
             self.bases.append(pos)
-            head = (("op", "u1", 0), ("len", "<u8", 1), ("ch", "<u2", 9), ("seq", "<u4", 11),
-                    ("lt", "<i8", 15), ("pt", "<i8", 23), ("enc", "V4", 31))
+            head = (
+                ("op", "u1", 0),
+                ("len", "<u8", 1),
+                ("ch", "<u2", 9),
+                ("seq", "<u4", 11),
+                ("lt", "<i8", 15),
+                ("pt", "<i8", 23),
+                ("enc", "V4", 31),
+            )
             for name, fmt, off in head:
                 names.append(f"{k}.{name}")
                 formats.append(fmt)
@@ -102,7 +109,9 @@ class _RowLayout:
                 offsets.append(pos + 35 + foff)
             pos += 35 + body.itemsize
         self.row_size = pos
-        self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": pos})
+        self.dtype = np.dtype(
+            {"names": names, "formats": formats, "offsets": offsets, "itemsize": pos}
+        )
         self.rows = max(1, target_bytes // pos)
         self.seq_ramp = np.arange(self.rows, dtype=np.uint32)
         self.spare: list[_ChunkBuffer] = []
@@ -209,7 +218,9 @@ class LogWriter:
         workers: int = 2,
     ) -> None:
         if compression not in COMPRESSIONS:
-            raise ValueError(f"unknown chunk compression {compression!r}; expected one of {COMPRESSIONS}")
+            raise ValueError(
+                f"unknown chunk compression {compression!r}; expected one of {COMPRESSIONS}"
+            )
         if int(chunk_size) < 1:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
         self._compress = make_compressor(compression, compression_level)
@@ -220,7 +231,9 @@ class LogWriter:
         while True:
             tmp = os.path.join(directory, f".{base}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
             try:
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+                fd = os.open(
+                    tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666
+                )
                 break
             except FileExistsError:  # pragma: no cover - 32 random bits collided
                 continue
@@ -241,10 +254,16 @@ class LogWriter:
         self._buffer: _ChunkBuffer | None = None
         self._pending: deque[tuple[Future, _ChunkBuffer]] = deque()
         self._workers = max(0, int(workers))
-        self._executor = ThreadPoolExecutor(self._workers, thread_name_prefix="servo-log-zstd") if self._workers else None
+        self._executor = (
+            ThreadPoolExecutor(self._workers, thread_name_prefix="servo-log-zstd")
+            if self._workers
+            else None
+        )
         try:
             self._emit(MAGIC)
-            self._emit(HeaderRecord(profile, _default_library() if library is None else library).encode())
+            self._emit(
+                HeaderRecord(profile, _default_library() if library is None else library).encode()
+            )
         except BaseException:
             self.abort()
             raise
@@ -415,7 +434,9 @@ class LogWriter:
                 missing, extra = sorted(wanted - given), sorted(given - wanted)
                 raise ValueError(f"{ch.topic}: missing fields {missing}, unknown fields {extra}")
             columns[cid] = {
-                fname: _check_column(ch.topic, fname, ch.schema.dtype.fields[fname][0], fields[fname], n)
+                fname: _check_column(
+                    ch.topic, fname, ch.schema.dtype.fields[fname][0], fields[fname], n
+                )
                 for fname in ch.schema.field_names
             }
         if n == 0:
@@ -435,7 +456,9 @@ class LogWriter:
             buffer.times[a : a + k] = t
             for views, cid in zip(buffer.views, ids):
                 ch = self._channels[cid]
-                views["seq"][a : a + k] = layout.seq_ramp[:k] + np.uint32(ch.message_count & 0xFFFFFFFF)
+                views["seq"][a : a + k] = layout.seq_ramp[:k] + np.uint32(
+                    ch.message_count & 0xFFFFFFFF
+                )
                 views["lt"][a : a + k] = t
                 views["pt"][a : a + k] = t
                 for fname, col in columns[cid].items():
@@ -494,7 +517,9 @@ class LogWriter:
         rows = buffer.fill
         times = buffer.times[:rows]
         size = rows * layout.row_size
-        header = ChunkHeader(int(times[0]), int(times[-1]), size, crc, self._compression, len(compressed))
+        header = ChunkHeader(
+            int(times[0]), int(times[-1]), size, crc, self._compression, len(compressed)
+        )
         chunk_start = self._offset
         self._emit(header.encode())
         self._emit(compressed)
@@ -555,7 +580,9 @@ class LogWriter:
             pos += length
         summary_offset_start = pos
         body = b"".join(summary) + b"".join(offsets)
-        footer_head = RECORD_PREFIX.pack(Opcode.FOOTER, 20) + struct.pack("<QQ", summary_start, summary_offset_start)
+        footer_head = RECORD_PREFIX.pack(Opcode.FOOTER, 20) + struct.pack(
+            "<QQ", summary_start, summary_offset_start
+        )
         summary_crc = zlib.crc32(footer_head, zlib.crc32(body))
         self._file.write(body)
         self._file.write(FooterRecord(summary_start, summary_offset_start, summary_crc).encode())

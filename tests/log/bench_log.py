@@ -1,6 +1,7 @@
 """Throughput of LogWriter / LogReader on a simulation-shaped log (not a test).
 
 Run: python tests/log/bench_log.py [samples] [block] [--random] [--dir=DIR] [--repeat=R]
+     [--level=L] [--workers=W]
 9 channels (the servo-cli simulate topics, 1-8 float64 fields each), written in blocks of
 ``block`` samples; prints messages/s for writing (assembly + compression + I/O, fsync and
 rename included) and reading, best and median of R runs.
@@ -45,16 +46,27 @@ def main() -> None:
     n_msgs = n * len(data)
     opts = dict(a[2:].split("=", 1) for a in sys.argv[1:] if a.startswith("--") and "=" in a)
     repeat = int(opts.get("repeat", 3))
+    level = int(opts["level"]) if "level" in opts else None
+    workers = int(opts.get("workers", 2))
     results: dict[str, list[float]] = {"write": [], "iter_blocks": [], "read_all": []}
     with tempfile.TemporaryDirectory(dir=opts.get("dir")) as tmp:
         path = os.path.join(tmp, "bench.mcap")
         for _ in range(repeat):
             start = time.perf_counter()
-            with LogWriter(path) as log:
-                ids = {topic: log.add_channel(topic, schema) for topic, schema in topics.TOPIC_SCHEMAS.items()}
+            with LogWriter(path, compression_level=level, workers=workers) as log:
+                ids = {
+                    topic: log.add_channel(topic, schema)
+                    for topic, schema in topics.TOPIC_SCHEMAS.items()
+                }
                 for a in range(0, n, block):
                     b = min(n, a + block)
-                    log.write(times[a:b], {ids[tp]: {f: c[a:b] for f, c in cols.items()} for tp, cols in data.items()})
+                    log.write(
+                        times[a:b],
+                        {
+                            ids[tp]: {f: c[a:b] for f, c in cols.items()}
+                            for tp, cols in data.items()
+                        },
+                    )
             results["write"].append(time.perf_counter() - start)
             start = time.perf_counter()
             count = 0
@@ -70,7 +82,10 @@ def main() -> None:
             assert np.array_equal(out["/control"]["voltage"], data["/control"]["voltage"])
             del out
         size = os.path.getsize(path)
-    print(f"{n_msgs:,} messages, {size / 1e6:.1f} MB ({size / n_msgs:.1f} B/msg), best/median of {repeat}:")
+    print(
+        f"{n_msgs:,} messages, {size / 1e6:.1f} MB ({size / n_msgs:.1f} B/msg), "
+        f"best/median of {repeat}:"
+    )
     for what, walls in results.items():
         best, median = min(walls), float(np.median(walls))
         print(f"  {what:12s} {n_msgs / best / 1e6:6.2f} / {n_msgs / median / 1e6:6.2f} M msg/s")

@@ -31,7 +31,11 @@ ALL_TYPES = MessageSchema(
     ],
 )
 
-METADATA = {"format_version": "1", "parameters": '{"a": -123.0, "b": 0.69}', "sample_time": "0.0001"}
+METADATA = {
+    "format_version": "1",
+    "parameters": '{"a": -123.0, "b": 0.69}',
+    "sample_time": "0.0001",
+}
 
 
 def columns(schema: MessageSchema, n: int, seed: int) -> dict[str, np.ndarray]:
@@ -73,13 +77,18 @@ SMALL_TOPICS = {
 def write_log(path: Path, n: int, *, blocks: int = 3, **writer_options) -> WrittenLog:
     """A log of the SMALL_TOPICS channels, ``n`` samples at 10 kHz, written in ``blocks`` calls."""
     times = np.round(np.arange(n) * 1e-4 * 1e9).astype(np.int64)
-    data = {topic: columns(schema, n, seed) for seed, (topic, schema) in enumerate(SMALL_TOPICS.items())}
+    data = {
+        topic: columns(schema, n, seed) for seed, (topic, schema) in enumerate(SMALL_TOPICS.items())
+    }
     with LogWriter(path, library="servo-uio test", **writer_options) as log:
         ids = {topic: log.add_channel(topic, schema) for topic, schema in SMALL_TOPICS.items()}
         log.add_metadata(topics.METADATA_NAME, METADATA)
         edges = np.linspace(0, n, blocks + 1).astype(int)
         for a, b in zip(edges[:-1], edges[1:]):
-            log.write(times[a:b], {ids[t]: {f: c[a:b] for f, c in cols.items()} for t, cols in data.items()})
+            log.write(
+                times[a:b],
+                {ids[t]: {f: c[a:b] for f, c in cols.items()} for t, cols in data.items()},
+            )
     return WrittenLog(path, times, data, dict(SMALL_TOPICS))
 
 

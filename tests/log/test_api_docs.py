@@ -25,7 +25,9 @@ PUBLIC = [
 ]
 
 
-@pytest.mark.parametrize("documented, signature_of", PUBLIC, ids=lambda x: getattr(x, "__qualname__", ""))
+@pytest.mark.parametrize(
+    "documented, signature_of", PUBLIC, ids=lambda x: getattr(x, "__qualname__", "")
+)
 def test_parameters_are_documented(documented, signature_of):
     doc = inspect.getdoc(documented) or ""
     params = [p for p in inspect.signature(signature_of or documented).parameters if p != "self"]

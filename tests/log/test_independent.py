@@ -21,9 +21,17 @@ def _factories():
     out = []
     for module in ("mcap_ros2.decoder", "mcap_ros2_support_fast.decoder"):
         try:
-            out.append(pytest.param(__import__(module, fromlist=["DecoderFactory"]).DecoderFactory, id=module))
+            out.append(
+                pytest.param(
+                    __import__(module, fromlist=["DecoderFactory"]).DecoderFactory, id=module
+                )
+            )
         except ImportError:
-            out.append(pytest.param(None, id=module, marks=pytest.mark.skip(reason=f"{module} not installed")))
+            out.append(
+                pytest.param(
+                    None, id=module, marks=pytest.mark.skip(reason=f"{module} not installed")
+                )
+            )
     return out
 
 
@@ -88,10 +96,19 @@ def test_rosbags_anyreader_deserializes_every_message(small_log):
 
 def _doctor(path: Path) -> list[dict]:
     exe = shutil.which("pymcap-cli")
-    cmd = [exe] if exe else [sys.executable, "-c", "import sys; from pymcap_cli.cli import main; sys.exit(main())"]
+    cmd = (
+        [exe]
+        if exe
+        else [sys.executable, "-c", "import sys; from pymcap_cli.cli import main; sys.exit(main())"]
+    )
     if not exe:
         pytest.importorskip("pymcap_cli")
-    proc = subprocess.run([*cmd, "doctor", "--format", "jsonl", str(path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*cmd, "doctor", "--format", "jsonl", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     assert lines and lines[-1]["type"] == "summary", (proc.stdout, proc.stderr)
     return lines

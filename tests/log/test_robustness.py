@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import struct
 
 import numpy as np
@@ -34,8 +33,16 @@ def test_exception_leaves_no_file_and_no_temp(tmp_path):
     with pytest.raises(RuntimeError, match="boom"):
         with LogWriter(target) as log:
             d = log.add_channel("/drive", topics.DRIVE_SAMPLE)
-            log.write(np.arange(10), {d: {k: np.zeros(10) for k in ("position", "voltage")} | {"encoder_counts": np.arange(10)}})
-            assert any(p.name.endswith(".tmp") for p in tmp_path.iterdir())  # written to a temp file
+            log.write(
+                np.arange(10),
+                {
+                    d: {k: np.zeros(10) for k in ("position", "voltage")}
+                    | {"encoder_counts": np.arange(10)}
+                },
+            )
+            assert any(
+                p.name.endswith(".tmp") for p in tmp_path.iterdir()
+            )  # written to a temp file
             raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
 
@@ -109,7 +116,9 @@ def test_damaged_zstd_chunk_is_a_format_error(tmp_path):
 def test_truncated_file(tmp_path, keep):
     log = write_log(tmp_path / "t.mcap", 1_000)
     data = log.path.read_bytes()
-    cut = int(len(data) * keep) if isinstance(keep, float) else keep % len(data) if keep < 0 else keep
+    cut = (
+        int(len(data) * keep) if isinstance(keep, float) else keep % len(data) if keep < 0 else keep
+    )
     log.path.write_bytes(data[:cut])
     with pytest.raises(LogFormatError):
         LogReader(log.path)
@@ -140,7 +149,10 @@ def test_unknown_compression(tmp_path):
     assert data[at : at + 3] == b"lz4"
     data[at : at + 3] = b"lz9"
     log.path.write_bytes(bytes(data))
-    with LogReader(log.path) as reader, pytest.raises(LogFormatError, match="unknown chunk compression 'lz9'"):
+    with (
+        LogReader(log.path) as reader,
+        pytest.raises(LogFormatError, match="unknown chunk compression 'lz9'"),
+    ):
         reader.read_all([topics.DRIVE_TOPIC])
 
 
@@ -153,14 +165,17 @@ def test_bad_message_length(tmp_path):
     assert op == 0x05
     struct.pack_into("<Q", data, records + 1, length + 1000)
     log.path.write_bytes(bytes(data))
-    with LogReader(log.path, validate_crc=False) as reader, pytest.raises(LogFormatError, match="bad length|do not match"):
+    with (
+        LogReader(log.path, validate_crc=False) as reader,
+        pytest.raises(LogFormatError, match="bad length|do not match"),
+    ):
         reader.read_all([topics.DRIVE_TOPIC])
 
 
 # ----------------------------------------------------------------------------- foreign files
 
 
-def _foxglove_file(path, *, messages, chunked=True, indexed=True, summary=True, big_endian=False):
+def _foxglove_file(path, *, messages, chunked=True, indexed=True, summary=True):
     """An MCAP written by foxglove's writer; messages: (topic, schema, [(t, payload bytes)])."""
     from mcap.writer import CompressionType, IndexType, Writer
 
@@ -196,7 +211,13 @@ def _cdr(schema, values, big_endian=False):
     cls = store.types[schema.name]
     n = len(next(iter(values.values())))
     return [
-        bytes(store.serialize_cdr(cls(**{k: v[i].item() for k, v in values.items()}), schema.name, little_endian=not big_endian))
+        bytes(
+            store.serialize_cdr(
+                cls(**{k: v[i].item() for k, v in values.items()}),
+                schema.name,
+                little_endian=not big_endian,
+            )
+        )
         for i in range(n)
     ]
 
@@ -222,9 +243,21 @@ def test_reads_files_from_another_writer(tmp_path, layout):
     t_mixed = np.arange(n // 3, dtype=np.int64) * 3000 + 500
     be = layout.pop("big_endian", False)
     messages = [
-        ("/drive", (topics.DRIVE_SAMPLE.name, topics.DRIVE_SAMPLE.text), list(zip(t_drive.tolist(), _cdr(topics.DRIVE_SAMPLE, drive, be)))),
-        ("/mixed", (ALL_TYPES.name, ALL_TYPES.text), list(zip(t_mixed.tolist(), _cdr(ALL_TYPES, mixed, be)))),
-        ("/names", ("std_msgs/msg/String", "string data\n"), [(7, b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00")]),
+        (
+            "/drive",
+            (topics.DRIVE_SAMPLE.name, topics.DRIVE_SAMPLE.text),
+            list(zip(t_drive.tolist(), _cdr(topics.DRIVE_SAMPLE, drive, be))),
+        ),
+        (
+            "/mixed",
+            (ALL_TYPES.name, ALL_TYPES.text),
+            list(zip(t_mixed.tolist(), _cdr(ALL_TYPES, mixed, be))),
+        ),
+        (
+            "/names",
+            ("std_msgs/msg/String", "string data\n"),
+            [(7, b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00")],
+        ),
     ]
     path = tmp_path / "foreign.mcap"
     _foxglove_file(path, messages=messages, **layout)
@@ -252,11 +285,16 @@ def test_record_walk_matches_a_plain_loop():
     pattern = [(5, 30), (5, 46), (7, 12)]
     for block in range(40):
         if block % 3 == 2:  # break the period with random records
-            recs = [(int(rng.integers(1, 16)), int(rng.integers(0, 50))) for _ in range(int(rng.integers(1, 200)))]
+            recs = [
+                (int(rng.integers(1, 16)), int(rng.integers(0, 50)))
+                for _ in range(int(rng.integers(1, 200)))
+            ]
         else:
             recs = pattern * int(rng.integers(1, 300))
         for op, length in recs:
-            parts.append(struct.pack("<BQ", op, length) + bytes(rng.integers(0, 256, length, dtype=np.uint8)))
+            parts.append(
+                struct.pack("<BQ", op, length) + bytes(rng.integers(0, 256, length, dtype=np.uint8))
+            )
             expected.append((pos, op, length))
             pos += 9 + length
     data = b"".join(parts)

@@ -26,7 +26,11 @@ def test_round_trip_50k_samples(tmp_path):
         assert reader.topics == tuple(SMALL_TOPICS)
         for ch, (topic, schema) in zip(reader.channels, SMALL_TOPICS.items()):
             assert (ch.topic, ch.message_encoding, ch.schema_encoding) == (topic, "cdr", "ros2msg")
-            assert (ch.schema_name, ch.schema_text, ch.message_count) == (schema.name, schema.text, 50_000)
+            assert (ch.schema_name, ch.schema_text, ch.message_count) == (
+                schema.name,
+                schema.text,
+                50_000,
+            )
             assert ch.fixed_schema == schema
         stats = reader.statistics
         assert stats.message_count == 4 * 50_000
@@ -55,10 +59,14 @@ def test_blocks_are_chunks_in_time_order(small_log):
 
 def test_field_selection(small_log):
     with LogReader(small_log.path) as reader:
-        out = reader.read_all(["/test/all_types", topics.DRIVE_TOPIC], {"/test/all_types": ["i16", "f32"]})
+        out = reader.read_all(
+            ["/test/all_types", topics.DRIVE_TOPIC], {"/test/all_types": ["i16", "f32"]}
+        )
         assert set(out["/test/all_types"]) == {"log_time", "i16", "f32"}
         assert set(out[topics.DRIVE_TOPIC]) == {"log_time", "encoder_counts", "position", "voltage"}
-        assert np.array_equal(out["/test/all_types"]["f32"], small_log.data["/test/all_types"]["f32"])
+        assert np.array_equal(
+            out["/test/all_types"]["f32"], small_log.data["/test/all_types"]["f32"]
+        )
         with pytest.raises(ValueError, match="no fields"):
             reader.read_all([topics.DRIVE_TOPIC], {topics.DRIVE_TOPIC: ["velocity"]})
         with pytest.raises(ValueError, match="no channel on topic"):
@@ -98,7 +106,13 @@ def test_channel_subsets_and_late_channels(tmp_path):
         unused = log.add_channel("/unused", topics.PLANT_STATE)
         log.write(t[:1000], {d: {k: v[:1000] for k, v in drive.items()}})
         f = log.add_channel("/estimate/uio", topics.FORCE_ESTIMATE)
-        log.write(t[1000:2000], {d: {k: v[1000:2000] for k, v in drive.items()}, f: {k: v[1000:2000] for k, v in force.items()}})
+        log.write(
+            t[1000:2000],
+            {
+                d: {k: v[1000:2000] for k, v in drive.items()},
+                f: {k: v[1000:2000] for k, v in force.items()},
+            },
+        )
         log.write(t[2000:], {"/estimate/uio": {k: v[2000:] for k, v in force.items()}})
         assert unused == log.channel_id("/unused")
     with LogReader(path) as reader:
@@ -108,14 +122,18 @@ def test_channel_subsets_and_late_channels(tmp_path):
     assert np.array_equal(out["/drive"]["position"], drive["position"][:2000])
     assert np.array_equal(out["/estimate/uio"]["log_time"], t[1000:])
     assert np.array_equal(out["/estimate/uio"]["force"], force["force"][1000:])
-    assert out["/unused"]["position"].shape == (0,) and out["/unused"]["position"].dtype == np.float64
+    assert (
+        out["/unused"]["position"].shape == (0,) and out["/unused"]["position"].dtype == np.float64
+    )
 
 
 def test_empty_log(tmp_path):
     path = tmp_path / "empty.mcap"
     with LogWriter(path) as log:
         log.add_channel("/drive", topics.DRIVE_SAMPLE)
-        log.write(np.empty(0, np.int64), {"/drive": {k: [] for k in topics.DRIVE_SAMPLE.field_names}})
+        log.write(
+            np.empty(0, np.int64), {"/drive": {k: [] for k in topics.DRIVE_SAMPLE.field_names}}
+        )
     with LogReader(path) as reader:
         assert reader.statistics.message_count == 0 and reader.chunk_count == 0
         assert list(reader.iter_blocks(["/drive"])) == []
@@ -138,7 +156,9 @@ def test_write_rejects_bad_blocks(tmp_path):
     with LogWriter(tmp_path / "bad.mcap") as log:
         d = log.add_channel("/drive", topics.DRIVE_SAMPLE)
         a = log.add_channel("/all", ALL_TYPES)
-        ok = {k: np.zeros(3) for k in ("position", "voltage")} | {"encoder_counts": np.zeros(3, np.int64)}
+        ok = {k: np.zeros(3) for k in ("position", "voltage")} | {
+            "encoder_counts": np.zeros(3, np.int64)
+        }
         with pytest.raises(ValueError, match="non-decreasing"):
             log.write(np.array([0, 2, 1]), {d: ok})
         with pytest.raises(TypeError, match="integer nanoseconds"):
@@ -169,7 +189,9 @@ def test_shared_schema_is_written_once(tmp_path):
     path = tmp_path / "est.mcap"
     with LogWriter(path) as log:
         for topic in topics.ESTIMATE_TOPICS.values():
-            log.add_channel(topic, MessageSchema("servo_uio/msg/ForceEstimate", [("force", "float64")]))
+            log.add_channel(
+                topic, MessageSchema("servo_uio/msg/ForceEstimate", [("force", "float64")])
+            )
     with LogReader(path) as reader:
         assert reader.statistics.schema_count == 1
         assert {ch.schema_id for ch in reader.channels} == {1}

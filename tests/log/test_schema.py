@@ -5,14 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import ALL_TYPES, columns
-from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from servo_cli.log import MessageSchema, parse_ros2msg, topics
 from servo_cli.log.schema import CDR_ENCAPSULATION_LE
 
 
 def test_text_and_layout_of_mixed_fields():
-    s = MessageSchema("pkg/msg/Mixed", [("a", "uint8"), ("b", "float64"), ("c", "int16"), ("d", "int32"), ("e", "bool")])
+    s = MessageSchema(
+        "pkg/msg/Mixed",
+        [("a", "uint8"), ("b", "float64"), ("c", "int16"), ("d", "int32"), ("e", "bool")],
+    )
     assert s.text == "uint8 a\nfloat64 b\nint16 c\nint32 d\nbool e\n"
     assert s.encoding == "ros2msg"
     offsets = {name: s.dtype.fields[name][1] for name in s.field_names}
@@ -96,7 +99,10 @@ def test_parse_returns_none_for_non_fixed_layouts(text):
 
 def test_project_topics_match_design():
     expected = {
-        "/drive": ("servo_uio/msg/DriveSample", [("encoder_counts", "int64"), ("position", "float64"), ("voltage", "float64")]),
+        "/drive": (
+            "servo_uio/msg/DriveSample",
+            [("encoder_counts", "int64"), ("position", "float64"), ("voltage", "float64")],
+        ),
         "/truth/state": ("servo_uio/msg/PlantState", ["position", "velocity"]),
         "/truth/force": ("servo_uio/msg/Disturbance", ["total", "friction", "ripple", "load"]),
         "/reference": ("servo_uio/msg/Reference", ["position", "velocity", "acceleration"]),
@@ -106,7 +112,16 @@ def test_project_topics_match_design():
         "/estimate/smo": ("servo_uio/msg/ForceEstimate", ["force"]),
         "/control": (
             "servo_uio/msg/ControlTerms",
-            ["tracking_error", "sliding_variable", "feedback", "compensation", "damping", "feedforward", "command", "voltage"],
+            [
+                "tracking_error",
+                "sliding_variable",
+                "feedback",
+                "compensation",
+                "damping",
+                "feedforward",
+                "command",
+                "voltage",
+            ],
         ),
     }
     assert list(topics.TOPIC_SCHEMAS) == list(expected)

@@ -45,6 +45,7 @@ class Uio {
     velocity_filter_.set_parameters(p.dt, p.k);
     voltage_filter_.set_parameters(p.dt, p.k);
     b_over_k_ = p.b / p.k;
+    a_plus_b_over_k_ = p.a + b_over_k_;
     reset();
     return s;
   }
@@ -53,7 +54,6 @@ class Uio {
     velocity_filter_.reset();
     voltage_filter_.reset();
     previous_velocity_ = Scalar(0);
-    estimate_ = Scalar(0);
   }
 
   /// Advances the filters over the interval ending at this sample and returns F_hat(t_n).
@@ -61,22 +61,29 @@ class Uio {
     const Scalar x2f = velocity_filter_.update_ramp(previous_velocity_, s.velocity);
     const Scalar uf = voltage_filter_.update_held(s.voltage);
     previous_velocity_ = s.velocity;
-    estimate_ = params_.a * x2f + uf - b_over_k_ * (s.velocity - x2f);
-    return estimate_;
+    return output(x2f, uf, s.velocity);
   }
 
-  Scalar estimate() const noexcept { return estimate_; }
+  /// The last F_hat (0 after reset), recomputed from the state: nothing extra stored per step.
+  Scalar estimate() const noexcept {
+    return output(velocity_filter_.output(), voltage_filter_.output(), previous_velocity_);
+  }
   Scalar filtered_velocity() const noexcept { return velocity_filter_.output(); }
   Scalar filtered_voltage() const noexcept { return voltage_filter_.output(); }
   const Params& params() const noexcept { return params_; }
 
  private:
+  // (5) as uf + (a + b/k) x2f - (b/k) x2: one multiplication fewer per step.
+  Scalar output(Scalar x2f, Scalar uf, Scalar x2) const noexcept {
+    return uf + a_plus_b_over_k_ * x2f - b_over_k_ * x2;
+  }
+
   Params params_{};
   FirstOrderFilter<Scalar> velocity_filter_{};
   FirstOrderFilter<Scalar> voltage_filter_{};
   Scalar b_over_k_{0};
+  Scalar a_plus_b_over_k_{0};
   Scalar previous_velocity_{0};
-  Scalar estimate_{0};
 };
 
 }  // namespace servo_uio
