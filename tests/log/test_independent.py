@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_log
+from logdata import write_log
 from mcap.reader import NonSeekingReader, SeekingReader, make_reader
 
 from servo_cli.log import LogReader

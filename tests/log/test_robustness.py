@@ -6,7 +6,7 @@ import struct
 
 import numpy as np
 import pytest
-from conftest import SMALL_TOPICS, write_log
+from logdata import SMALL_TOPICS, write_log
 
 from servo_cli.log import LogFormatError, LogReader, LogWriter, UnsupportedChannelError, topics
 from servo_cli.log.records import MAGIC
@@ -234,7 +234,7 @@ def _cdr(schema, values, big_endian=False):
     ids=["indexed", "unindexed", "no-summary", "unchunked", "big-endian"],
 )
 def test_reads_files_from_another_writer(tmp_path, layout):
-    from conftest import ALL_TYPES, columns
+    from logdata import ALL_TYPES, columns
 
     n = 1500
     drive = columns(topics.DRIVE_SAMPLE, n, 3)

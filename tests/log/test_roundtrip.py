@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ALL_TYPES, METADATA, SMALL_TOPICS, columns, write_log
+from logdata import ALL_TYPES, METADATA, SMALL_TOPICS, columns, write_log
 
 from servo_cli.log import LogReader, LogWriter, MessageSchema, topics
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ALL_TYPES, columns
+from logdata import ALL_TYPES, columns
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from servo_cli.log import MessageSchema, parse_ros2msg, topics
