@@ -16,7 +16,8 @@ Timing: time is log_time relative to the first sample; the sample time ``dt`` is
 ``sample_time`` metadata, else the median interval. Intervals within 10 % of dt are taken as dt
 (jitter beyond that is counted and reported); a gap (an interval over 1.5 dt) is reported with
 the number of samples missing, and the estimators restart after it (their state cannot be
-carried across missing data). Duplicated or decreasing timestamps are an error.
+carried across missing data). Bad samples (non-finite or absurd values, timestamps that do not
+advance) follow the policy of :class:`_Run`, the same as the C++ ``Guarded`` (sample_guard.hpp).
 """
 from __future__ import annotations
 
@@ -90,6 +91,8 @@ class ReplayOptions:
     uio_form: str = "position"
     t_min: float = 0.1
     pair_tolerance: float | None = None  # [s]; default dt/4
+    max_position: float = 1e3  # |x1| beyond this [m] is a bad sample
+    max_voltage: float = 1e6  # |u| beyond this (after the gain) is a bad sample
 
 
 @dataclass
@@ -116,6 +119,7 @@ class ReplayResult:
     gaps: list[Gap] = field(default_factory=list)
     irregular_intervals: int = 0
     dropped_unpaired: int = 0
+    rejected: list[dict] = field(default_factory=list)
     metrics: dict[str, dict[str, float]] | None = None
     truth: str | None = None
     estimate_stats: dict[str, dict[str, float]] | None = None
@@ -137,6 +141,7 @@ class ReplayResult:
             "gaps": [{"time": g.time, "missing": g.missing} for g in self.gaps],
             "irregular_intervals": self.irregular_intervals,
             "dropped_unpaired": self.dropped_unpaired,
+            "rejected": self.rejected,
             "estimate_stats": self.estimate_stats,
         }
         if self.metrics is not None:
@@ -473,8 +478,6 @@ def replay(
         tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * dt
         blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)))
         chain = _EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), dt)
-        metrics = _Metrics(options.estimators, options.t_min) if truth is not None else None
-        stats = _Stats(options.estimators, options.t_min)
         span = max(reader.end_time - reader.start_time, 1)
         writer = None
         if output is not None:
@@ -482,92 +485,172 @@ def replay(
                        "parameters": params, "position": str(position), "voltage": str(voltage),
                        "position_scale": res["scale"], "voltage_gain": res["gain"]}
             writer = open_output(os.fspath(output), options.estimators, replay_metadata(path, summary))
+        run = _Run(options, chain, dt, res["scale"], res["gain"], truth is not None)
+        sinks = [f for f in (writer, sink) if f is not None]
         try:
-            return _run(path, reader, options, blocks, chain, metrics, stats, res, dt, span, position, voltage,
-                        truth, params, writer, sink, keep, on_progress, output)
+            for t, raw_x, raw_u, tr in blocks:
+                blk = run.process(t, raw_x, raw_u, tr)
+                if blk is None:
+                    continue
+                for f in sinks:
+                    f(blk)
+                if keep:
+                    run.kept.append(blk)
+                if on_progress is not None:
+                    on_progress(min(1.0, (run.last_t - reader.start_time) / span))
+            if run.samples < 2:
+                raise ServoCliError(f"{path}: too few samples to replay ({run.samples}; need at least 2)")
+            if writer is not None:
+                writer.close()
         except BaseException:
             if writer is not None:
                 writer.abort()
             raise
-
-
-def _run(path, reader, options, blocks, chain, metrics, stats, res, dt, span, position, voltage, truth, params,
-         writer, sink, keep, on_progress, output) -> ReplayResult:
-    t0 = last_t = None
-    samples = irregular = 0
-    gaps: list[Gap] = []
-    kept: list[dict] = []
-    dt_ns = dt * 1e9
-    for t, raw_x, raw_u, tr in blocks:
-        if t0 is None:
-            t0 = int(t[0])
-        x = raw_x * res["scale"]
-        u = raw_u * res["gain"]
-        finite = np.isfinite(x) & np.isfinite(u)
-        if not finite.all():
-            bad = int(np.flatnonzero(~finite)[0])
-            raise ServoCliError(f"{path}: non-finite position or voltage at log_time {int(t[bad])} ns")
-        # intervals, including the one from the previous block's last sample
-        d = np.diff(t, prepend=t[0] if last_t is None else last_t)
-        if last_t is None:
-            d[0] = int(round(dt_ns))
-        if np.any(d <= 0):
-            bad = int(np.flatnonzero(d <= 0)[0])
-            kind = "duplicated" if d[bad] == 0 else "decreasing"
-            raise ServoCliError(f"{path}: {kind} timestamps at log_time {int(t[bad])} ns")
-        ratio = d / dt_ns
-        irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
-        cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
-        gaps += [Gap((int(t[c]) - t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
-        bounds = [0, *[int(c) for c in cuts if c > 0], len(t)]
-        outputs = {name: np.empty(len(t)) for name in chain.estimators}
-        for s0, s1 in zip(bounds[:-1], bounds[1:]):
-            if s0 in cuts:
-                chain.restart(float(x[s0]))
-            for name, f in chain.run(x[s0:s1], u[s0:s1]).items():
-                outputs[name][s0:s1] = f
-        samples += len(t)
-        last_t = int(t[-1])
-        time = (t - t0) * 1e-9
-        blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
-        stats.add(time, outputs)
-        if tr is not None:
-            metrics.add(time, tr, outputs)
-            blk["truth"] = tr
-        if writer is not None:
-            writer(blk)
-        if sink is not None:
-            sink(blk)
-        if keep:
-            kept.append(blk)
-        if on_progress is not None:
-            on_progress(min(1.0, (last_t - reader.start_time) / span))
-    if samples < 2:
-        raise ServoCliError(f"{path}: too few samples to replay ({samples}; need at least 2)")
-    dropped = blocks.dropped
-    if writer is not None:
-        writer.close()
-    duration = (last_t - t0) * 1e-9
+        dropped = blocks.dropped
+    duration = (run.last_t - run.t0) * 1e-9
     return ReplayResult(
         source=path,
         output=None if output is None else os.fspath(output),
-        samples=samples,
-        rate_hz=(samples - 1) / duration if duration > 0 else float("nan"),
+        samples=run.samples,
+        rate_hz=(run.samples - 1) / duration if duration > 0 else float("nan"),
         dt=float(dt),
         duration=duration,
         estimators=tuple(options.estimators),
         uio_form=options.uio_form,
         position=str(position),
         voltage=str(voltage),
-        parameters={**{k: v for k, v in params.items() if v is not None}, "position_scale": res["scale"], "voltage_gain": res["gain"]},
-        gaps=gaps,
-        irregular_intervals=irregular,
+        parameters={**{k: v for k, v in params.items() if v is not None}, "position_scale": res["scale"],
+                    "voltage_gain": res["gain"]},
+        gaps=run.gaps,
+        irregular_intervals=run.irregular,
         dropped_unpaired=dropped,
-        metrics=None if metrics is None else metrics.result(),
+        rejected=[sp.as_dict() for sp in run.rejected],
+        metrics=None if run.metrics is None else run.metrics.result(),
         truth=None if truth is None else str(truth),
-        estimate_stats=stats.result(),
-        signals={k: np.concatenate([b[k] for b in kept]) for k in kept[0]} if keep else None,
+        estimate_stats=run.stats.result(),
+        signals={k: np.concatenate([b[k] for b in run.kept]) for k in run.kept[0]} if keep else None,
     )
+
+
+@dataclass
+class RejectedSpan:
+    """Consecutive samples the replay did not feed to the estimators."""
+
+    time: float  # of the first one [s]
+    samples: int
+    reason: str
+    index: int  # sample index of the first one (among the replayed samples)
+
+    def as_dict(self) -> dict:
+        return {"time": self.time, "samples": self.samples, "reason": self.reason}
+
+
+class _Run:
+    """The per-block work of a replay, with what it carries across blocks.
+
+    Bad-sample policy (the C++ ``Guarded`` of sample_guard.hpp does the same per sample):
+    - a sample whose position or voltage is not finite, or beyond ``max_position`` /
+      ``max_voltage``, is not fed to the estimators; their last estimate is held for it, and they
+      restart at the next good sample (no state crosses a hole); the span is reported;
+    - a sample whose log_time is not after the last one (duplicated or decreasing) is dropped
+      and reported (the output's time stays increasing);
+    - a gap (an interval over 1.5 dt) restarts the estimators too (reported as a gap).
+    """
+
+    def __init__(self, options: ReplayOptions, chain: "_EstimatorChain", dt: float, scale: float, gain: float,
+                 has_truth: bool) -> None:
+        self.options, self.chain, self.dt = options, chain, dt
+        self.scale, self.gain = scale, gain
+        self.dt_ns = dt * 1e9
+        self.t0: int | None = None
+        self.last_t: int | None = None
+        self.samples = 0
+        self.irregular = 0
+        self.gaps: list[Gap] = []
+        self.rejected: list[RejectedSpan] = []
+        self.kept: list[dict] = []
+        self.in_bad = False
+        self.held = {name: 0.0 for name in chain.estimators}
+        self.metrics = _Metrics(options.estimators, options.t_min) if has_truth else None
+        self.stats = _Stats(options.estimators, options.t_min)
+
+    def _reject(self, index: int, time: float, count: int, reason: str) -> None:
+        last = self.rejected[-1] if self.rejected else None
+        if last is not None and last.reason == reason and last.index + last.samples == index:
+            last.samples += count
+        else:
+            self.rejected.append(RejectedSpan(time, count, reason, index))
+
+    def _spans(self, mask: np.ndarray, t: np.ndarray, reason: str, base: int) -> None:
+        if not mask.any():
+            return
+        m = mask.astype(np.int8)
+        starts = np.flatnonzero(np.diff(m, prepend=0) == 1)
+        ends = np.flatnonzero(np.diff(m, append=0) == -1) + 1
+        for s0, s1 in zip(starts, ends):
+            self._reject(base + int(s0), (int(t[s0]) - self.t0) * 1e-9, int(s1 - s0), reason)
+
+    def process(self, t, raw_x, raw_u, tr):
+        if self.t0 is None:
+            self.t0 = int(t[0])
+        # timestamps that do not advance: dropped
+        prev = np.iinfo(np.int64).min if self.last_t is None else self.last_t
+        late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
+        if late.any():
+            self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
+            keep = ~late
+            t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
+            tr = None if tr is None else tr[keep]
+            if not len(t):
+                return None
+        x = raw_x * self.scale
+        u = raw_u * self.gain
+        with np.errstate(invalid="ignore", over="ignore"):
+            finite = np.isfinite(x) & np.isfinite(u)
+            good = finite & (np.abs(x) <= self.options.max_position) & (np.abs(u) <= self.options.max_voltage)
+        if not good.all():
+            self._spans(~finite, t, "non-finite position or voltage", self.samples)
+            self._spans(finite & ~good, t, "position or voltage beyond the limits", self.samples)
+        # intervals, including the one from the previous block's last sample
+        d = np.diff(t, prepend=t[0] if self.last_t is None else self.last_t)
+        if self.last_t is None:
+            d[0] = int(round(self.dt_ns))
+        ratio = d / self.dt_ns
+        self.irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
+        cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
+        self.gaps += [Gap((int(t[c]) - self.t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
+        outputs = {name: np.empty(len(t)) for name in self.chain.estimators}
+        if good.all() and not self.in_bad and not len(cuts):
+            outputs = self.chain.run(x, u)  # the common case: one clean run
+        else:
+            self._segments(x, u, good, set(int(c) for c in cuts), outputs)
+        for name, f in outputs.items():
+            self.held[name] = float(f[-1])
+        self.in_bad = not bool(good[-1])
+        self.samples += len(t)
+        self.last_t = int(t[-1])
+        time = (t - self.t0) * 1e-9
+        blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
+        self.stats.add(time, outputs)
+        if tr is not None:
+            self.metrics.add(time, tr, outputs)
+            blk["truth"] = tr
+        return blk
+
+    def _segments(self, x, u, good, cuts, outputs) -> None:
+        change = np.flatnonzero(np.diff(good.astype(np.int8)) != 0) + 1
+        edges = sorted({0, len(x), *(int(c) for c in change), *cuts})
+        for s0, s1 in zip(edges[:-1], edges[1:]):
+            if good[s0]:
+                after_bad = (s0 > 0 and not good[s0 - 1]) or (s0 == 0 and self.in_bad)
+                if s0 in cuts or after_bad:
+                    self.chain.restart(float(x[s0]))
+                for name, f in self.chain.run(x[s0:s1], u[s0:s1]).items():
+                    outputs[name][s0:s1] = f
+                    self.held[name] = float(f[-1])
+            else:
+                for name in outputs:
+                    outputs[name][s0:s1] = self.held[name]
 
 
 def _paths(position, voltage, truth):

@@ -5,7 +5,8 @@ set(SERVO_UIO_TESTS
   test_smo
   test_closed_loop
   test_float_double
-  test_no_allocation)
+  test_no_allocation
+  test_sample_guard)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)

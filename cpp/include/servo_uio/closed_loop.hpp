@@ -145,7 +145,8 @@ class ClosedLoop {
     r.control = controller_.step(r.measured.position, r.measured.velocity, r.reference, compensation(r));
     const Scalar lim = params_.voltage_limit;
     const Scalar u = r.control.command;
-    r.voltage = u > lim ? lim : (u < -lim ? -lim : u);
+    // Saturate; a non-finite command (it cannot arise from validated parameters) applies 0 V.
+    r.voltage = !is_finite(u) ? Scalar(0) : (u > lim ? lim : (u < -lim ? -lim : u));
     plant_.step(r.voltage, r.time);
     previous_voltage_ = r.voltage;
     ++index_;

@@ -10,6 +10,7 @@
 #include "plant.hpp"
 #include "reference.hpp"
 #include "sample.hpp"
+#include "sample_guard.hpp"
 #include "smo.hpp"
 #include "status.hpp"
 #include "uio.hpp"
