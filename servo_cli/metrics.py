@@ -76,3 +76,38 @@ def compute_metrics(
     else:
         t_rms, t_max = _rms_max(np.asarray(tracking_error)[window])
     return Metrics(t_rms, t_max, est, float(t_min), int(np.count_nonzero(window)))
+
+
+class StreamingMetrics:
+    """The same metrics as :func:`compute_metrics`, accumulated block by block (flat memory)."""
+
+    def __init__(self, estimators, t_min: float = 0.1) -> None:
+        self.t_min = float(t_min)
+        self.names = tuple(estimators)
+        self._sq = dict.fromkeys(self.names, 0.0)
+        self._max = dict.fromkeys(self.names, 0.0)
+        self._track_sq = 0.0
+        self._track_max = 0.0
+        self._n = 0
+
+    def add(self, block: Mapping[str, np.ndarray]) -> None:
+        w = np.asarray(block["time"]) >= self.t_min
+        n = int(np.count_nonzero(w))
+        if n == 0:
+            return
+        self._n += n
+        force = np.asarray(block["force"])[w]
+        for name in self.names:
+            e = force - np.asarray(block[name])[w]
+            self._sq[name] += float(np.dot(e, e))
+            self._max[name] = max(self._max[name], float(np.max(np.abs(e))))
+        te = np.asarray(block["tracking_error"])[w]
+        self._track_sq += float(np.dot(te, te))
+        self._track_max = max(self._track_max, float(np.max(np.abs(te))))
+
+    def result(self) -> Metrics:
+        if self._n == 0:
+            nan = float("nan")
+            return Metrics(nan, nan, {k: EstimatorMetrics(nan, nan) for k in self.names}, self.t_min, 0)
+        est = {k: EstimatorMetrics(float(np.sqrt(self._sq[k] / self._n)), self._max[k]) for k in self.names}
+        return Metrics(float(np.sqrt(self._track_sq / self._n)), self._track_max, est, self.t_min, self._n)

@@ -314,9 +314,9 @@ class _PairedBlocks:
                 self._truth_t = np.concatenate([self._truth_t, tb["log_time"].astype(np.int64)])
                 self._truth_v = np.concatenate([self._truth_v, tb[truth.path].astype(np.float64)])
             if self.pairer is None:
-                t = p["log_time"].astype(np.int64)
-                x = p[position.path].astype(np.float64)
-                u = p[voltage.path].astype(np.float64)
+                t = np.asarray(p["log_time"], np.int64)
+                x = np.asarray(p[position.path], np.float64)
+                u = np.asarray(p[voltage.path], np.float64)
             else:
                 v = block[voltage.topic]
                 t, x, u = self.pairer.push(p["log_time"].astype(np.int64), p[position.path].astype(np.float64),
@@ -361,11 +361,12 @@ class _Stats:
 
     def add(self, time, estimates):
         w = time >= self.t_min
-        if not w.any():
+        whole = bool(w[0])  # time increases: past t_min from the first sample on
+        if not whole and not w[-1]:
             return
-        self.n += int(w.sum())
+        self.n += len(time) if whole else int(w.sum())
         for name, f in estimates.items():
-            x = f[w]
+            x = f if whole else f[w]
             a = self.acc[name]
             a[0] += float(x.sum())
             a[1] += float(np.dot(x, x))

@@ -85,20 +85,36 @@ def sample_times_ns(index: np.ndarray, dt: float) -> np.ndarray:
     return np.rint(index.astype(np.float64) * (dt * 1e9)).astype(np.int64)
 
 
-class SimulationLog:
-    """Streams closed-loop blocks into an MCAP log (atomic: nothing appears until ``close``)."""
+#: What a log holds: every topic, or only what a drive records (``/drive``).
+LOG_TOPICS = {"all": tuple(topics.TOPIC_SCHEMAS), "drive": (topics.DRIVE_TOPIC,)}
 
-    def __init__(self, path: str | os.PathLike[str], scenario: Scenario, library: str | None = None) -> None:
+
+class SimulationLog:
+    """Streams closed-loop blocks into an MCAP log (atomic: nothing appears until ``close``).
+
+    ``log_topics="drive"`` writes only ``/drive`` (position, counts, voltage): a drive's own
+    recording, a sixth of the size, with no truth to score a replay against.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], scenario: Scenario, library: str | None = None,
+                 log_topics: str = "all") -> None:
+        if log_topics not in LOG_TOPICS:
+            raise ValueError(f"invalid parameter 'log_topics': must be one of {', '.join(LOG_TOPICS)}")
         self.scenario = scenario
         self._writer = LogWriter(path, library=library)
-        self._ids = {topic: self._writer.add_channel(topic, schema) for topic, schema in topics.TOPIC_SCHEMAS.items()}
-        self._writer.add_metadata(topics.METADATA_NAME, log_metadata(scenario))
+        wanted = LOG_TOPICS[log_topics]
+        self._ids = {topic: self._writer.add_channel(topic, topics.TOPIC_SCHEMAS[topic]) for topic in wanted}
+        meta = log_metadata(scenario)
+        if topics.TRUTH_FORCE_TOPIC not in wanted:
+            del meta["truth_topic"]
+        meta["log_topics"] = log_topics
+        self._writer.add_metadata(topics.METADATA_NAME, meta)
 
     def write_block(self, block: dict[str, np.ndarray]) -> None:
         times = sample_times_ns(block["index"], self.scenario.dt)
         data = {
-            self._ids[topic]: {fieldname: block[signal] for fieldname, signal in fields.items()}
-            for topic, fields in _SIGNALS.items()
+            cid: {fieldname: block[signal] for fieldname, signal in _SIGNALS[topic].items()}
+            for topic, cid in self._ids.items()
         }
         self._writer.write(times, data)
 
@@ -141,32 +157,42 @@ def simulate_to_log(
     *,
     on_progress: Callable[[int], None] | None = None,
     library: str | None = None,
+    log_topics: str = "all",
+    keep: bool = True,
+    t_min: float = 0.1,
 ):
     """Runs ``scenario`` in C++ and streams every block to an MCAP log at ``path`` (if given).
 
     Returns the :class:`~servo_cli.simulation.SimulationResult` (all signals kept, for metrics
-    and plots). The log is written atomically: a failure leaves no partial file.
+    and plots, unless ``keep=False``: then the metrics are accumulated block by block and
+    memory stays flat for long runs). The log is written atomically: a failure leaves no
+    partial file.
     """
     from .simulation import simulate
 
+    from .metrics import StreamingMetrics
+
     scenario.validate()
-    log = SimulationLog(path, scenario, library) if path is not None else None
+    log = SimulationLog(path, scenario, library, log_topics) if path is not None else None
     done = 0
+    streaming = StreamingMetrics(("uio", "eso", "ndo", "smo"), t_min)
 
     def on_block(block: dict[str, np.ndarray]) -> None:
         nonlocal done
         if log is not None:
             log.write_block(block)
+        streaming.add(block)
         done += len(block["index"])
         if on_progress is not None:
             on_progress(done)
 
     try:
-        result = simulate(scenario, on_block=on_block)
+        result = simulate(scenario, on_block=on_block, keep=keep)
     except BaseException:
         if log is not None:
             log.abort()
         raise
     if log is not None:
         log.close()
+    result.streamed_metrics = streaming.result()
     return result

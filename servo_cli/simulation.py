@@ -36,12 +36,16 @@ class SimulationResult:
 
     scenario: Scenario
     signals: dict[str, np.ndarray]
+    streamed_metrics: Metrics | None = None
+    """Metrics accumulated while the run streamed (set by ``simulate_to_log``)."""
 
     @property
     def time(self) -> np.ndarray:
         return self.signals["time"]
 
     def __getattr__(self, name: str) -> np.ndarray:
+        if name.startswith("__"):
+            raise AttributeError(name)
         try:
             return self.__dict__["signals"][name]
         except KeyError:
@@ -52,6 +56,10 @@ class SimulationResult:
 
     def metrics(self, t_min: float = 0.1) -> Metrics:
         """rms/max of ``F - F_hat`` per estimator and of the tracking error for ``t >= t_min``."""
+        if not self.signals:
+            if self.streamed_metrics is not None and self.streamed_metrics.t_min == t_min:
+                return self.streamed_metrics
+            raise ValueError("the run's signals were not kept (keep=False): metrics only for the t_min it streamed with")
         return compute_metrics(self.time, self.signals["force"], self.estimates(), self.signals["tracking_error"], t_min)
 
 

@@ -70,12 +70,14 @@ options given on the command line override it."""
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="MCAP log to write (default: <scenario>.mcap in the current folder).")
 @click.option("--no-log", is_flag=True, help="Do not write a log; only print the metrics.")
+@click.option("--log-topics", type=click.Choice(["all", "drive"]), default="all", show_default=True,
+              help="Every topic, or only /drive (what a drive records: position, counts, voltage).")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 @click.option("--t-min", type=float, default=0.1, show_default=True, help="Metrics window start [s].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 @_parameter_options
-def simulate(scenario_name, config_path, output, no_log, force, t_min, as_json, quiet, **overrides):
+def simulate(scenario_name, config_path, output, no_log, log_topics, force, t_min, as_json, quiet, **overrides):
     """Simulate the closed loop, with all four estimators side by side, and log it."""
     base_name = scenario_name
     file_params: dict = {}
@@ -93,7 +95,8 @@ def simulate(scenario_name, config_path, output, no_log, force, t_min, as_json, 
         check_output(path, force=force)
     bar = Progress(scenario.samples, "simulate", enabled=not quiet and not as_json)
     try:
-        result = simulate_to_log(scenario, path, on_progress=bar.update)
+        result = simulate_to_log(scenario, path, on_progress=bar.update, log_topics=log_topics, keep=False,
+                                 t_min=t_min)
     finally:
         bar.close()
     metrics = result.metrics(t_min)
