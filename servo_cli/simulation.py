@@ -63,14 +63,27 @@ class SimulationResult:
         return compute_metrics(self.time, self.signals["force"], self.estimates(), self.signals["tracking_error"], t_min)
 
 
-def iter_blocks(scenario: Scenario, block: int = DEFAULT_BLOCK) -> Iterator[dict[str, np.ndarray]]:
-    """Runs the scenario in C++ in blocks of ``block`` samples (state carried over)."""
+def iter_blocks(scenario: Scenario, block: int = DEFAULT_BLOCK, prefetch: bool = True) -> Iterator[dict[str, np.ndarray]]:
+    """Runs the scenario in C++ in blocks of ``block`` samples (state carried over).
+
+    With ``prefetch`` the next block is computed in a thread (the C++ loop releases the GIL)
+    while the caller handles the current one (e.g. writes it to a log).
+    """
     loop = _core.ClosedLoop(scenario.to_params())
-    remaining = scenario.samples
-    while remaining > 0:
-        n = min(block, remaining)
-        yield loop.run(n)
-        remaining -= n
+    sizes = [block] * (scenario.samples // block) + ([scenario.samples % block] if scenario.samples % block else [])
+    if not prefetch or len(sizes) < 2:
+        for n in sizes:
+            yield loop.run(n)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="servo-sim") as pool:
+        pending = pool.submit(loop.run, sizes[0])
+        for n in sizes[1:]:
+            current = pending.result()
+            pending = pool.submit(loop.run, n)  # one call at a time on the loop: sequential
+            yield current
+        yield pending.result()
 
 
 def simulate(
@@ -87,13 +100,17 @@ def simulate(
     are not concatenated and the result's signals are empty (for long runs streamed to a log).
     """
     scenario = scenario or Scenario(name="paper-fig1")
+    if on_block is None and keep:
+        block = max(block, scenario.samples)  # nothing to stream to: one C++ call, no concatenation
     parts: list[dict[str, np.ndarray]] = []
     for blk in iter_blocks(scenario, block):
         if on_block is not None:
             on_block(blk)
         if keep:
             parts.append(blk)
-    if keep and parts:
+    if keep and len(parts) == 1:
+        signals = parts[0]
+    elif keep and parts:
         signals = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     else:
         signals = {}

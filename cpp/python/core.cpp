@@ -40,7 +40,11 @@ py::array_t<double> run_estimator(Estimator& est, const Array& position, const A
   double* f = out.mutable_data();
   {
     py::gil_scoped_release release;
-    for (py::ssize_t i = 0; i < n; ++i) f[i] = est.step(Sample<double>{x[i], v[i], u[i]});
+    // A local copy keeps the state and coefficients in registers: the output array cannot
+    // alias it (it could alias the Python-owned object).
+    Estimator local = est;
+    for (py::ssize_t i = 0; i < n; ++i) f[i] = local.step(Sample<double>{x[i], v[i], u[i]});
+    est = local;
   }
   return out;
 }
