@@ -8,6 +8,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from .errors import ServoCliError
 from .log import LogReader, LogWriter, topics
 from .scenario import Scenario
 
@@ -135,19 +136,38 @@ class SimulationLog:
 
 
 def read_simulation_log(path: str | os.PathLike[str]) -> tuple[Scenario | None, dict[str, np.ndarray]]:
-    """Reads a whole simulation log back into the signal names of :class:`SimulationResult`."""
+    """Reads a whole simulation log back into the signal names of :class:`SimulationResult`.
+
+    Only the topics of a simulation log that the file has are read (a log without them gives
+    no signals). Raises :class:`~servo_cli.errors.ServoCliError` naming the file when its
+    ``servo_uio`` metadata has unreadable ``parameters`` or its topics differ in length.
+    """
+    name = os.fspath(path)
     with LogReader(path) as reader:
         meta = reader.metadata.get(topics.METADATA_NAME, {})
-        scenario = scenario_from_json(meta["parameters"]) if "parameters" in meta else None
+        scenario = None
+        if "parameters" in meta:
+            try:
+                scenario = scenario_from_json(meta["parameters"])
+            except (ValueError, TypeError, AttributeError) as exc:
+                raise ServoCliError(
+                    f"{name}: metadata {topics.METADATA_NAME!r} has unreadable 'parameters': {exc}"
+                ) from None
         wanted = [t for t in _SIGNALS if t in reader.topics]
         data = reader.read_all(wanted)
+    counts = {topic: len(data[topic]["log_time"]) for topic in wanted}
+    if len(set(counts.values())) > 1:
+        listed = ", ".join(f"{t} {n}" for t, n in counts.items())
+        raise ServoCliError(f"{name}: the topics have different message counts ({listed}); "
+                            "a simulation log has one message per topic per sample")
     signals: dict[str, np.ndarray] = {}
     for topic in wanted:
         for fieldname, signal in _SIGNALS[topic].items():
             signals.setdefault(signal, data[topic][fieldname])
         signals.setdefault("log_time", data[topic]["log_time"])
     if "log_time" in signals:
-        signals["time"] = (signals["log_time"] - signals["log_time"][0]) * 1e-9
+        t = signals["log_time"]
+        signals["time"] = (t - (t[0] if len(t) else 0)) * 1e-9
     return scenario, signals
 
 

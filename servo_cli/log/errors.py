@@ -36,12 +36,16 @@ class UnsupportedChannelError(ValueError):
         The channel's topic.
     reason : str
         Why the channel is not supported (schema not fixed-layout, encoding not ``cdr``, ...).
+    path : str or os.PathLike, optional
+        The file, when known (the reader adds it): the message then starts with it.
     """
 
-    def __init__(self, topic: str, reason: str) -> None:
+    def __init__(self, topic: str, reason: str, path: str | os.PathLike[str] | None = None) -> None:
         self.topic = topic
         self.reason = reason
-        super().__init__(f"channel {topic!r}: {reason}")
+        self.path = None if path is None else os.fspath(path)
+        where = "" if self.path is None else f"{self.path}: "
+        super().__init__(f"{where}channel {topic!r}: {reason}")
 
     def __reduce__(self):
-        return (type(self), (self.topic, self.reason))
+        return (type(self), (self.topic, self.reason, self.path))

@@ -21,7 +21,7 @@ import numpy as np
 from .channel import ChannelInfo
 from .compression import make_decompressor
 from .decode import DecoderFactory, PayloadDecoder, decoder_for
-from .errors import LogFormatError
+from .errors import LogFormatError, UnsupportedChannelError
 from .gather import gather
 from .records import (
     FOOTER_SIZE,
@@ -297,8 +297,26 @@ class LogReader:
     def _fail(self, problem: str) -> LogFormatError:
         return LogFormatError(self.path, problem)
 
+    def _in_context(self, err: ValueError, where: str) -> ValueError:
+        """``err`` with the file and ``where`` in front, of the same class when it takes one
+        message (e.g. a field-path error), else a :class:`LogFormatError`."""
+        text = f"{self.path}: {where}: {err}"
+        try:
+            again = type(err)(text)
+            if str(again) == text:
+                return again
+        except Exception:  # noqa: BLE001 - a constructor with other arguments
+            pass
+        return self._fail(f"{where}: {err}")
+
     def _read_at(self, offset: int, size: int, what: str) -> bytes:
         """``size`` bytes at ``offset`` (positional, safe from the prefetch thread)."""
+        if offset < 0 or size < 0 or offset + size > self._size:
+            # checked first: a corrupt length must not become a huge allocation
+            raise self._fail(
+                f"truncated or corrupt: {what} at offset {offset} needs {size} bytes, "
+                f"the file has {max(0, self._size - max(offset, 0))} from there"
+            )
         if _HAVE_PREAD:
             data = os.pread(self._file.fileno(), size, offset)
         else:  # pragma: no cover - Windows
@@ -590,7 +608,12 @@ class LogReader:
         plan: dict[str, tuple[ChannelInfo, PayloadDecoder, tuple[str, ...]]] = {}
         for topic in topics:
             ch = self.channel(topic)
-            decoder = decoder_for(ch, self._factories)
+            try:
+                decoder = decoder_for(ch, self._factories)
+            except UnsupportedChannelError as err:
+                if err.path is not None:
+                    raise
+                raise UnsupportedChannelError(err.topic, err.reason, path=self.path) from None
             names = tuple(fields.pop(topic)) if topic in fields else decoder.field_names
             unknown = [n for n in names if n not in decoder.field_names]
             if unknown:
@@ -753,6 +776,10 @@ class LogReader:
                     )
                 except RecordError as err:
                     raise self._fail(f"{where}: {topic}: {err}") from None
+                except LogFormatError:
+                    raise
+                except ValueError as err:  # a general decoder's message or field-path error
+                    raise self._in_context(err, f"{where}: {topic}") from None
                 block[topic] = {TIME_KEY: times.astype(np.int64), **columns}
             else:
                 dtypes = _field_dtypes(decoder, names)
