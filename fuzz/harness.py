@@ -76,7 +76,9 @@ def check_log_file(path: str) -> dict[str, int]:
     stats = {"opened": 0, "topics_read": 0, "errors": 0}
     paths: dict[str, list[str]] = {}
     try:
-        reader = LogReader(path, decoder_factories=[field_path_factory(paths)])
+        # CRCs not checked here, so that mutations reach the record parsing behind them (a
+        # stored CRC of 0 means "none" and passes anyway); the CLI functions below check them.
+        reader = LogReader(path, validate_crc=False, decoder_factories=[field_path_factory(paths)])
     except BaseException as exc:  # noqa: BLE001 - classified
         _expect(exc, path, "LogReader()")
         stats["errors"] += 1

@@ -48,11 +48,14 @@ class ParallelOptions:
         Address of a running Dask scheduler, e.g. ``tcp://10.0.0.5:8786``.
     backend : str
         ``auto``, ``dask``, ``processes`` or ``serial``.
+    connect_timeout : float
+        Seconds to wait for the ``scheduler`` to answer.
     """
 
     workers: int | None = None
     scheduler: str | None = None
     backend: str = "auto"
+    connect_timeout: float = 10.0  # [s], to reach a scheduler
 
 
 @dataclass
@@ -135,7 +138,7 @@ def run_tasks(
         return _run_serial(fn, tasks, on_done)
     if backend == "processes":
         return _run_processes(fn, tasks, workers, on_done)
-    return _run_dask(fn, tasks, workers, options.scheduler, on_done)
+    return _run_dask(fn, tasks, workers, options.scheduler, options.connect_timeout, on_done)
 
 
 def _run_serial(fn, tasks, on_done):
@@ -186,7 +189,7 @@ def _noop(_: Any) -> None:
     return None
 
 
-def _run_dask(fn, tasks, workers, scheduler, on_done):
+def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
     from distributed import Client, LocalCluster, as_completed
 
     t0 = time.perf_counter()
@@ -199,7 +202,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_done):
             where = "LocalCluster"
         else:
             try:
-                client = Client(scheduler, timeout="10s", set_as_default=False)
+                client = Client(scheduler, timeout=f"{connect_timeout}s", set_as_default=False)
             except (OSError, TimeoutError) as exc:
                 raise ServoCliError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             where = scheduler
@@ -210,10 +213,11 @@ def _run_dask(fn, tasks, workers, scheduler, on_done):
             index = {f.key: i for i, f in enumerate(futures)}
             results: list[Any] = [None] * len(tasks)
             done_count = 0
-            for fut in as_completed(futures):
+            for fut in as_completed(futures, loop=client.loop):
                 if fut.status == "error":
+                    exc = fut.exception()
                     client.cancel(futures)
-                    fut.result()  # raises the task's exception
+                    raise exc
                 results[index[fut.key]] = fut.result()
                 done_count += 1
                 if on_done is not None:

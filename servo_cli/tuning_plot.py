@@ -51,6 +51,8 @@ def plot_sweep(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
         axes[0].plot(xs, rec["curve"]["rms"], "--", color=COLORS.get(rec["estimator"]), lw=1, alpha=0.7,
                      label=f"model {rec['estimator']}: {xname}* = {rec['swept_star']:.3g}")
         axes[0].axvline(rec["swept_star"], color=COLORS.get(rec["estimator"]), ls=":", lw=1)
+        axes[1].plot(xs, rec["curve"]["noise"], "--", color=COLORS.get(rec["estimator"]), lw=1, alpha=0.7,
+                     label=f"model {rec['estimator']}: q/sqrt(12) ||h||_2")
     unit = _UNITS.get(xname, "")
     for ax, title in zip(axes, ("rms(F - F_hat) [N]", "noise: rms(F_hat - H F) [N]", "lag [ms]")):
         ax.set_xlabel(f"{xname}" + (f" [{unit}]" if unit else ""))
@@ -58,10 +60,13 @@ def plot_sweep(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
         if logx:
             ax.set_xscale("log")
         ax.grid(alpha=0.3, which="both")
-    if np.all(np.array([[p["estimators"][e]["rms"] for e in spec.estimators] for p in result.points]) > 0):
-        axes[0].set_yscale("log")
-        axes[1].set_yscale("log")
+    for ax, metric in zip(axes, ("rms", "noise", "lag")):
+        y = np.array([[p["estimators"][e][metric] for e in spec.estimators] for p in result.points], dtype=float)
+        if np.all(np.isfinite(y)) and np.all(y > 0):
+            ax.set_yscale("log")
     axes[0].legend(fontsize=7, loc="best")
+    if result.recommendations:
+        axes[1].legend(fontsize=7, loc="best")
     tied = spec.tied()
     tied_text = ("; tied: " + ", ".join(f"{n} = {e}" for n, e in tied.items())) if tied else ""
     fig.suptitle(f"sweep of {result.source} over {', '.join(swept)}{tied_text} (t >= {spec.t_min:g} s)")
@@ -74,18 +79,23 @@ def plot_bode(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
     """Gain and phase of F_hat/F per estimator: analytic lines, measured markers."""
     plt = _pyplot()
     fig, (g, ph) = plt.subplots(2, 1, figsize=(9, 8), sharex=True)
+    # NDO = UIO and ESO = position-form UIO at L = p = 1/k: dashed over solid, distinct markers
+    lines = {"uio": ("-", "o", 2.2), "uio-position": ("-", "s", 2.2), "eso": ("--", "^", 1.3), "ndo": ("--", "x", 1.3),
+             "smo": ("-", "d", 1.3)}
+    f = np.asarray(result.frequencies)
     for e, r in result.responses.items():
         c = COLORS.get(e)
-        f = np.asarray(result.frequencies)
+        ls, mk, lw = lines.get(e, ("-", "o", 1.3))
         label = r["label"]
         if r.get("analytic") is not None:
-            g.semilogx(f, 20 * np.log10(np.abs(r["analytic"])), color=c, lw=1.3, label=f"{label}: {r['formula']}")
-            ph.semilogx(f, np.degrees(np.unwrap(np.angle(r["analytic"]))), color=c, lw=1.3)
+            g.semilogx(f, 20 * np.log10(np.abs(r["analytic"])), ls, color=c, lw=lw, label=f"{label}: {r['formula']}")
+            ph.semilogx(f, np.degrees(np.unwrap(np.angle(r["analytic"]))), ls, color=c, lw=lw)
         if r.get("measured") is not None:
             m = np.asarray(r["measured"])
-            g.semilogx(f, 20 * np.log10(np.abs(m)), "o", color=c, ms=4, mfc="none")
-            ph.semilogx(f, np.degrees(np.unwrap(np.angle(m))), "o", color=c, ms=4, mfc="none")
-    g.plot([], [], "ko", mfc="none", label="measured (C++ classes, open-loop plant)")
+            with np.errstate(divide="ignore"):
+                g.semilogx(f, 20 * np.log10(np.abs(m)), mk, color=c, ms=5, mfc="none")
+            ph.semilogx(f, np.degrees(np.unwrap(np.angle(m))), mk, color=c, ms=5, mfc="none")
+    g.plot([], [], "ko", mfc="none", label="markers: measured (C++ classes on the open-loop plant)")
     nyq = 0.5 / result.dt
     for ax in (g, ph):
         ax.axvline(nyq, color="k", lw=0.8, ls=":")
@@ -94,7 +104,8 @@ def plot_bode(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
     ph.set_ylabel("phase [deg]")
     ph.set_xlabel("frequency [Hz]")
     g.legend(fontsize=8, loc="lower left")
-    g.set_title(f"F_hat/F at {result.describe_parameters()} (dt = {result.dt:g} s; Nyquist dotted)")
+    g.set_title(f"F_hat/F at {result.describe_parameters()}\n(dt = {result.dt:g} s, Nyquist dotted; measured with "
+                f"F = {result.amplitude:g} sin(2 pi f t), {result.velocity} velocity)", fontsize=10)
     fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=dpi)
     plt.close(fig)

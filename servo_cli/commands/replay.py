@@ -5,7 +5,10 @@ import json
 
 import click
 
+from ..errors import ServoCliError
+from ..multi_replay import expand_logs, output_paths, replay_many
 from ..outputs import check_output
+from ..parallel import BACKENDS, ParallelOptions
 from ..progress import Progress
 from ..replay import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from ..replay_output import output_kind
@@ -27,16 +30,25 @@ Examples:
   servo-cli replay logs/emps.mcap --estimator uio -o emps_uio.csv
   servo-cli replay bag.mcap --position /joint_states:position[0] --voltage /motor/voltage:data \\
       --position-scale 1e-6 --a -123 --b 0.69 --k 1e-3 --estimator uio -o est.mcap
+  servo-cli replay logs/*.mcap --estimator uio --workers 2
+  servo-cli replay 'runs/*.mcap' -o 'est/{stem}.csv' --json
 
 \b
 Logs written by servo-cli need no options: topics and parameters come from the log's metadata;
 the options override them. Output by extension: .mcap or .csv (time, log_time_ns, one column
-per estimator).""")
-@click.argument("log", type=click.Path(dir_okay=False))
+per estimator).
+
+\b
+Several logs (paths or glob patterns) are replayed in parallel with the same options, one
+summary row each (--json: a list); -o is then a pattern with {stem}, the log's name without
+its extension. Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when
+installed (pip install "servo-uio[dask]"), else a process pool.""")
+@click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--estimator", "estimator", default="all", show_default=True,
               help="uio, eso, ndo, smo, all, or a comma-separated list.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="Write the estimates to OUT.mcap or OUT.csv (default: summary only).")
+              help="Write the estimates to OUT.mcap or OUT.csv (default: summary only); with several "
+                   "logs a pattern with {stem}, e.g. 'est/{stem}.csv'.")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 @click.option("--position", "position", metavar="TOPIC:FIELD", default=None,
               help="Position signal, e.g. /joint_states:position[0] (default: from the log's metadata).")
@@ -58,21 +70,34 @@ per estimator).""")
 @click.option("--t-min", type=float, default=0.1, show_default=True, help="Metrics window start [s].")
 @click.option("--pair-tolerance", type=float, default=None,
               help="Max time between paired position and voltage samples [s] (default dt/4).")
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the summary as one JSON object (several logs: a list of them).")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Several logs: worker processes (default: the CPUs; ignored with --scheduler).")
+@click.option("--scheduler", metavar="ADDRESS", default=None,
+              help="Several logs: a running Dask scheduler, e.g. tcp://HOST:8786 (default: an embedded LocalCluster).")
+@click.option("--backend", type=click.Choice(BACKENDS), default="auto", show_default=True,
+              help="Several logs: auto (Dask if installed, else processes), dask, processes or serial.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
-def replay_command(log, estimator, output, force, position, voltage, truth, position_scale, voltage_gain,
-                   a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, as_json, quiet):
-    """Replay a recorded log's position and voltage through the estimators."""
+def replay_command(logs, estimator, output, force, position, voltage, truth, position_scale, voltage_gain,
+                   a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, as_json, workers, scheduler,
+                   backend, quiet):
+    """Replay recorded logs' position and voltage through the estimators."""
     estimators = _estimators(estimator)
-    if output is not None:
-        output_kind(output)
-        check_output(output, force=force, inputs=(log,))
+    paths = expand_logs(logs)
     options = ReplayOptions(
         estimators=estimators, position=position, voltage=voltage, truth=truth,
         position_scale=position_scale, voltage_gain=voltage_gain,
         parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
     )
+    if len(paths) > 1:
+        _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min)
+        return
+    log = paths[0]
+    if output is not None:
+        output_kind(output)
+        check_output(output, force=force, inputs=(log,))
     bar = Progress(1000, "replay", enabled=not quiet and not as_json)
     try:
         result = replay(log, options, output=output, on_progress=lambda f: bar.update(int(f * 1000)))
@@ -104,3 +129,51 @@ def replay_command(log, estimator, output, force, position, voltage, truth, posi
             click.echo(f"{name:<10} {m['rms']:>18.4f} {m['max']:>18.4f}")
     if result.output:
         click.echo(f"wrote {result.output}")
+
+
+def _replay_many(paths, options, output, force, parallel, as_json, quiet, t_min):
+    outputs = output_paths(output, paths, force=force)
+    for out in outputs:
+        if out is not None:
+            output_kind(out)
+    bar = Progress(len(paths), "replay", enabled=not quiet and not as_json)
+    try:
+        results, info = replay_many(paths, options, outputs, parallel, on_done=bar.update)
+    finally:
+        bar.close()
+    failed = [r for r in results if "error" in r]
+    if as_json:
+        click.echo(json.dumps(results))
+    else:
+        _print_many(results, info, t_min)
+    if failed:
+        raise ServoCliError(f"{len(failed)} of {len(results)} logs failed" + (f" (first: {failed[0]['source']}: {failed[0]['error']})"
+                                                                                if as_json else ""))
+
+
+def _print_many(results, info, t_min):
+    ok = [r for r in results if "error" not in r]
+    names = list(dict.fromkeys(e for r in ok for e in r["estimators"]))
+    scored = any(r.get("metrics") for r in ok)
+    width = max([len(r["source"]) for r in results] + [3])
+    head = f"{'log':<{width}} {'samples':>9} {'rate [Hz]':>10} {'duration [s]':>12} {'gaps':>5}"
+    what = "rms(F-F_hat)" if scored else "rms(F_hat)"
+    head += "".join(f" {f'{n} {what}':>{max(17, len(n) + len(what) + 1)}}" for n in names)
+    click.echo(f"replayed {len(results)} logs: {info.describe()}")
+    click.echo(head + (f"   [N], t >= {t_min:g} s" if names else ""))
+    for r in results:
+        if "error" in r:
+            click.echo(f"{r['source']:<{width}} error: {r['error']}")
+            continue
+        line = f"{r['source']:<{width}} {r['samples']:>9} {r['rate_hz']:>10.6g} {r['duration']:>12.6g} {len(r['gaps']):>5}"
+        for n in names:
+            w = max(17, len(n) + len(what) + 1)
+            table = r.get("metrics") if scored else r.get("estimate_stats")
+            value = None if not table or n not in table else table[n]["rms"]
+            line += f" {'-' if value is None else format(value, '.4f'):>{w}}"
+        click.echo(line)
+    if scored and any(not r.get("metrics") for r in ok):
+        click.echo("(-: the log has no true F)")
+    for r in ok:
+        if r.get("output"):
+            click.echo(f"wrote {r['output']}")

@@ -456,7 +456,7 @@ class LogReader:
             )
         for mi in metadata_indexes:
             raw = self._read_at(mi.offset, mi.length, "Metadata record")
-            op, length = RECORD_PREFIX.unpack_from(raw)
+            op, length = RECORD_PREFIX.unpack_from(raw) if len(raw) >= RECORD_PREFIX.size else (0, -1)
             if op != Opcode.METADATA or length != mi.length - RECORD_PREFIX.size:
                 raise self._fail(
                     f"MetadataIndex {mi.name!r} points at offset {mi.offset}, not a Metadata record"
@@ -633,7 +633,7 @@ class LogReader:
         )
         if not segment.is_chunk:
             return raw
-        op, length = RECORD_PREFIX.unpack_from(raw)
+        op, length = RECORD_PREFIX.unpack_from(raw) if len(raw) >= RECORD_PREFIX.size else (0, -1)
         if op != Opcode.CHUNK or length != segment.length - RECORD_PREFIX.size:
             raise self._fail(
                 f"chunk index points at offset {segment.offset}, "

@@ -1,0 +1,206 @@
+"""The execution backend (servo_cli.parallel) and multi-log replay: every backend gives the same
+results in the tasks' order, a running Dask cluster is used through --scheduler, failures are
+clear."""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import logging
+import shutil
+
+import pytest
+
+import servo_cli as su
+from servo_cli import parallel
+from servo_cli.cli import cli, main
+from servo_cli.commands.replay import replay_command
+from servo_cli.commands.sweep import sweep_command
+from servo_cli.errors import ServoCliError
+from servo_cli.parallel import ParallelOptions, run_tasks
+from servo_cli.replay import ReplayOptions, replay
+from servo_cli.sim_log import simulate_to_log
+from servo_cli.sweep import SweepSpec, parse_grid, sweep
+
+HAVE_DASK = parallel.have_dask()
+needs_dask = pytest.mark.skipif(not HAVE_DASK, reason='Dask is not installed (pip install "servo-uio[dask]")')
+
+
+def invoke(args):
+    """Runs the CLI as `servo-cli` does (one-line errors, exit codes 0/1/2)."""
+    if "sweep" not in cli.commands:  # until the lead registers it in servo_cli/cli.py
+        cli.add_command(sweep_command, name="sweep")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+def approx_tree(obj):
+    """pytest.approx through nested dicts and lists."""
+    if isinstance(obj, dict):
+        return {k: approx_tree(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [approx_tree(v) for v in obj]
+    if isinstance(obj, float):
+        return pytest.approx(obj, rel=1e-12, abs=1e-300)
+    return obj
+
+
+def square(x):
+    return x * x
+
+
+def fail_on_three(x):
+    if x == 3:
+        raise ServoCliError("task 3 failed")
+    return x
+
+
+BACKENDS = ["serial", "processes"] + (["dask"] if HAVE_DASK else [])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_results_come_back_in_order(backend):
+    done = []
+    results, info = run_tasks(square, list(range(7)), ParallelOptions(workers=2, backend=backend), on_done=done.append)
+    assert results == [x * x for x in range(7)]
+    assert done[-1] == 7 and info.tasks == 7 and info.backend == backend
+    assert info.workers == (1 if backend == "serial" else 2)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_failing_task_raises_its_error(backend):
+    with pytest.raises(ServoCliError, match="task 3 failed"):
+        run_tasks(fail_on_three, list(range(6)), ParallelOptions(workers=2, backend=backend))
+
+
+def test_backend_choice_and_bad_options(monkeypatch):
+    assert parallel.resolve_backend(ParallelOptions()) == ("dask" if HAVE_DASK else "processes")
+    with pytest.raises(ServoCliError, match="workers"):
+        parallel.resolve_backend(ParallelOptions(workers=0))
+    with pytest.raises(ServoCliError, match="unknown backend"):
+        parallel.resolve_backend(ParallelOptions(backend="mpi"))
+    with pytest.raises(ServoCliError, match="needs the dask backend"):
+        parallel.resolve_backend(ParallelOptions(scheduler="tcp://127.0.0.1:1", backend="processes"))
+    # without Dask: auto falls back to the process pool, and asking for Dask says how to get it
+    monkeypatch.setattr(parallel, "have_dask", lambda: False)
+    assert parallel.resolve_backend(ParallelOptions()) == "processes"
+    with pytest.raises(ServoCliError, match=r"servo-uio\[dask\]"):
+        parallel.resolve_backend(ParallelOptions(backend="dask"))
+    with pytest.raises(ServoCliError, match=r"servo-uio\[dask\]"):
+        parallel.resolve_backend(ParallelOptions(scheduler="tcp://127.0.0.1:8786"))
+
+
+SMALL = su.SCENARIOS["drive-10khz"].replace(duration=0.3)
+
+
+def small_spec():
+    return SweepSpec(grids={"k": parse_grid("2e-4:2e-3:4log")}, scenario=SMALL, t_min=0.1)
+
+
+def test_sweep_same_numbers_on_every_backend_and_worker_count():
+    """1 and 2 workers, with and without Dask: identical numbers (the same runs, in order)."""
+    ref = sweep(small_spec(), ParallelOptions(backend="serial"), recommend=False)
+    runs = [ParallelOptions(workers=1, backend="processes"), ParallelOptions(workers=2, backend="processes")]
+    if HAVE_DASK:
+        runs += [ParallelOptions(workers=1, backend="dask"), ParallelOptions(workers=2, backend="dask")]
+    for opts in runs:
+        got = sweep(small_spec(), opts, recommend=False)
+        assert got.points == ref.points, opts
+        assert got.run.workers == opts.workers
+    # and the numbers are those of a plain simulation
+    sc = SMALL.replace(k=2e-4, L=5e3, p=5e3, smo_k=2e-4)
+    m = su.simulate(sc).metrics(0.1)
+    assert ref.points[0]["estimators"]["uio"]["rms"] == pytest.approx(m.estimators["uio"].rms, rel=1e-12)
+
+
+@needs_dask
+def test_scheduler_address_uses_a_running_cluster():
+    """--scheduler tcp://HOST:PORT: the cluster is used as it is (here one started on loopback)."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        results, info = run_tasks(square, [1, 2, 3], ParallelOptions(scheduler=address))
+        assert results == [1, 4, 9] and info.where == address and info.workers == 2
+        code, out, err = invoke(["sweep", "--scenario", "drive-10khz", "--duration", "0.3", "--k", "2e-4:2e-3:4log",
+                                 "--scheduler", address, "--json", "-q"])
+        assert code == 0, err
+        doc = json.loads(out)
+        assert doc["run"]["where"] == address
+    ref = sweep(small_spec(), ParallelOptions(backend="serial"), recommend=False)
+    assert [p["estimators"] for p in doc["points"]] == json.loads(json.dumps([p["estimators"] for p in ref.points]))
+
+
+@needs_dask
+def test_unreachable_scheduler_is_a_clear_error():
+    with pytest.raises(ServoCliError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        run_tasks(square, [1], ParallelOptions(scheduler="tcp://127.0.0.1:9", connect_timeout=1.0))
+
+
+# ------------------------------------------------------------------------------------------
+# Multi-log replay
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("multi")
+    a = folder / "run_a.mcap"
+    b = folder / "run_b.mcap"
+    simulate_to_log(SMALL, a)
+    simulate_to_log(SMALL.replace(encoder_resolution=1e-6, k=5e-4), b)
+    shutil.copy("logs/emps.mcap", folder / "emps.mcap")
+    return folder
+
+
+def test_one_log_keeps_its_single_summary(logs):
+    code, out, err = invoke(["replay", str(logs / "run_a.mcap"), "--json", "-q"])
+    assert code == 0, err
+    doc = json.loads(out)
+    assert isinstance(doc, dict) and doc["samples"] == SMALL.samples
+    code, out, _ = invoke(["replay", str(logs / "run_a.mcap"), "-q"])
+    assert out.startswith(f"{logs / 'run_a.mcap'}: {SMALL.samples} samples")
+
+
+@pytest.mark.parametrize("backend", ["processes"] + (["dask"] if HAVE_DASK else []))
+def test_many_logs_one_row_each_as_a_single_replay(logs, backend, tmp_path):
+    pattern = str(logs / "run_*.mcap")  # expanded by servo-cli (as when quoted in a shell)
+    out_pattern = str(tmp_path / "{stem}.csv")
+    code, out, err = invoke(["replay", pattern, str(logs / "emps.mcap"), "--estimator", "uio", "--json", "-q",
+                             "--backend", backend, "--workers", "2", "-o", out_pattern])
+    assert code == 0, err
+    docs = json.loads(out)
+    assert [d["source"] for d in docs] == [str(logs / "run_a.mcap"), str(logs / "run_b.mcap"), str(logs / "emps.mcap")]
+    for d in docs:
+        single = replay(d["source"], ReplayOptions(estimators=("uio",))).as_dict()
+        # the same summary, to the last bits of a BLAS dot product (its order may follow alignment)
+        assert approx_tree({k: v for k, v in d.items() if k != "output"}) == {k: v for k, v in single.items() if k != "output"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["emps.csv", "run_a.csv", "run_b.csv"]
+    # the table: one row per log, the error against the truth where the log has it
+    code, out, err = invoke(["replay", pattern, str(logs / "emps.mcap"), "--estimator", "uio", "-q",
+                             "--backend", backend])
+    assert code == 0, err
+    rows = [line for line in out.splitlines() if line.startswith(str(logs))]
+    assert len(rows) == 3 and rows[2].rstrip().endswith("-")
+    assert f"{docs[0]['metrics']['uio']['rms']:.4f}" in rows[0]
+
+
+def test_many_logs_output_needs_a_pattern_and_failures_are_reported(logs, tmp_path):
+    a, b = str(logs / "run_a.mcap"), str(logs / "run_b.mcap")
+    code, _, err = invoke(["replay", a, b, "-o", str(tmp_path / "est.csv"), "-q"])
+    assert code == 1 and "{stem}" in err
+    code, _, err = invoke(["replay", str(logs / "nothing_*.mcap"), "-q"])
+    assert code == 1 and "no log matches" in err
+    missing = str(tmp_path / "missing.mcap")
+    code, out, err = invoke(["replay", a, missing, "--backend", "processes", "-q"])
+    assert code == 1 and "1 of 2 logs failed" in err
+    assert any(line.startswith(missing) and "error" in line for line in out.splitlines())
+    code, out, err = invoke(["replay", a, missing, "--backend", "processes", "-q", "--json"])
+    docs = json.loads(out)
+    assert code == 1 and "error" in docs[1] and docs[0]["samples"] == SMALL.samples
+
+
+def test_replay_command_object_is_the_registered_one():
+    assert cli.commands["replay"] is replay_command
