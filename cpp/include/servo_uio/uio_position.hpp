@@ -19,26 +19,17 @@
 #include "double_pole.hpp"
 #include "model.hpp"
 #include "sample.hpp"
+#include "uio.hpp"
 
 namespace servo_uio {
 
 template <typename Scalar>
 class UioPosition {
  public:
-  struct Params {
-    Scalar a{Scalar(-123)};   ///< viscous coefficient of the model [N s/m]
-    Scalar b{Scalar(0.69)};   ///< mass of the model [kg]
-    Scalar k{Scalar(1e-3)};   ///< filter constant [s]
-    Scalar dt{Scalar(1e-4)};  ///< sample time [s]
-  };
+  /// The same parameters as the UIO (5): a, b, k, dt, with the same limits.
+  using Params = typename Uio<Scalar>::Params;
 
-  static Status validate(const Params& p) noexcept {
-    const Status m = validate_model(p.a, p.b, p.dt);
-    if (!m) return m;
-    if (!is_positive(p.k)) return Status::invalid("k", "finite and > 0");
-    if (p.dt > p.k) return Status::invalid("dt", "<= k (the filter must span at least one sample)");
-    return Status::success();
-  }
+  static Status validate(const Params& p) noexcept { return Uio<Scalar>::validate(p); }
 
   explicit UioPosition(const Params& p = Params{}) noexcept { set_params(p); }
 
