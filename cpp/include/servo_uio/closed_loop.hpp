@@ -147,7 +147,7 @@ class ClosedLoop {
     const Scalar u = r.control.command;
     // Saturate; a non-finite command (it cannot arise from validated parameters) applies 0 V.
     r.voltage = !is_finite(u) ? Scalar(0) : (u > lim ? lim : (u < -lim ? -lim : u));
-    plant_.step(r.voltage, r.time);
+    plant_.step(r.voltage, r.time, r.force.total);  // F at t_n is already known
     previous_voltage_ = r.voltage;
     ++index_;
     return r;

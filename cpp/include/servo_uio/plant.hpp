@@ -48,24 +48,33 @@ class Plant {
 
   /// Acceleration x2' at (x, t) under voltage u.
   Scalar acceleration(const PlantState<Scalar>& x, Scalar u, Scalar t) const noexcept {
-    return (params_.a * x.velocity + u - params_.disturbance(x.position, x.velocity, t)) / params_.b;
+    return accelerate(x.velocity, u, params_.disturbance(x.position, x.velocity, t));
   }
 
   /// Integrates from t to t + dt with u held.
   const PlantState<Scalar>& step(Scalar u, Scalar t) noexcept {
+    return step(u, t, params_.disturbance(state_.position, state_.velocity, t));
+  }
+
+  /// The same, given F at the start (x(t), t), e.g. already evaluated for a log: the first RK4
+  /// stage reuses it. The result is bit-identical to step(u, t).
+  const PlantState<Scalar>& step(Scalar u, Scalar t, Scalar force_at_start) noexcept {
+    const Disturbance<Scalar>& d = params_.disturbance;
     const Scalar h = h_;
     const Scalar half = Scalar(0.5) * h;
     PlantState<Scalar> x = state_;
     for (std::int32_t i = 0; i < params_.substeps; ++i) {
       const Scalar ti = t + static_cast<Scalar>(i) * h;
+      const Scalar f1 = i == 0 ? force_at_start : d(x.position, x.velocity, ti);
       const Scalar k1x = x.velocity;
-      const Scalar k1v = acceleration(x, u, ti);
+      const Scalar k1v = accelerate(x.velocity, u, f1);
+      const Scalar load_mid = d.load(ti + half);  // the same for the second and third stages
       const PlantState<Scalar> x2{x.position + half * k1x, x.velocity + half * k1v};
       const Scalar k2x = x2.velocity;
-      const Scalar k2v = acceleration(x2, u, ti + half);
+      const Scalar k2v = accelerate(x2.velocity, u, d.friction(x2.velocity) + d.ripple(x2.position) + load_mid);
       const PlantState<Scalar> x3{x.position + half * k2x, x.velocity + half * k2v};
       const Scalar k3x = x3.velocity;
-      const Scalar k3v = acceleration(x3, u, ti + half);
+      const Scalar k3v = accelerate(x3.velocity, u, d.friction(x3.velocity) + d.ripple(x3.position) + load_mid);
       const PlantState<Scalar> x4{x.position + h * k3x, x.velocity + h * k3v};
       const Scalar k4x = x4.velocity;
       const Scalar k4v = acceleration(x4, u, ti + h);
@@ -80,6 +89,10 @@ class Plant {
   const Params& params() const noexcept { return params_; }
 
  private:
+  Scalar accelerate(Scalar velocity, Scalar u, Scalar force) const noexcept {
+    return (params_.a * velocity + u - force) / params_.b;
+  }
+
   Params params_{};
   Scalar h_{0};
   PlantState<Scalar> state_{};
