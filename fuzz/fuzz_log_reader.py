@@ -13,10 +13,9 @@ import atheris
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import harness  # noqa: E402
+from instrument import instrument_modules  # noqa: E402
 
-# The package is installed editable (a custom import loader, which instrument_imports does not
-# instrument well): instrument every function loaded so far instead.
-atheris.instrument_all()
+instrument_modules(("servo_cli", "harness", "mcap_ros2"))
 
 
 def test_one_input(data: bytes) -> None:

@@ -26,6 +26,7 @@ import os
 import tempfile
 from types import SimpleNamespace
 
+import mcap_ros2.decoder  # noqa: F401 - loaded now, so that the fuzzers instrument it
 import numpy as np
 
 from servo_cli.errors import ServoCliError
@@ -66,7 +67,7 @@ def _expect(exc: BaseException, path: str, what: str) -> None:
     text = str(exc)
     if path not in text:
         raise Finding(f"{what}: {type(exc).__name__} does not name the file: {text!r}") from exc
-    if "\n" in text:
+    if len(text.splitlines()) > 1:  # (the CLI also escapes what is not printable)
         raise Finding(f"{what}: {type(exc).__name__} message is not one line: {text!r}") from exc
 
 
@@ -182,8 +183,8 @@ def check_field_path(data: bytes) -> int:
                 func(message, steps)
                 found += func is get_number
             except FieldPathError as exc:
-                if "\n" in str(exc):
-                    raise Finding(f"{func.__name__}: message is not one line: {exc}") from exc
+                if len(str(exc).splitlines()) > 1:
+                    raise Finding(f"{func.__name__}: message is not one line: {exc!r}") from exc
             except BaseException as exc:  # noqa: BLE001
                 raise Finding(f"{func.__name__}({type(message).__name__}, {steps!r:.80}): "
                               f"{type(exc).__name__}: {exc}") from exc

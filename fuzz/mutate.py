@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import os
 import random
-import struct
 import sys
 import time
 from pathlib import Path
@@ -95,12 +93,14 @@ def fuzz(kind: str, corpus_dir: Path, *, seconds: float, runs: int, seed: int, a
     findings: dict[str, str] = {}
     start = time.monotonic()
     done = 0
-    for seed_input in corpus:  # the seeds themselves first
-        check(seed_input)
+    pending = list(corpus)  # the seeds themselves first
     while done < runs and time.monotonic() - start < seconds:
-        data = bytearray(rng.choice(corpus))
-        for _ in range(rng.choice((1, 1, 1, 2, 3, 5))):
-            data = mutate(data, rng, corpus)
+        if pending:
+            data = bytearray(pending.pop(0))
+        else:
+            data = bytearray(rng.choice(corpus))
+            for _ in range(rng.choice((1, 1, 1, 2, 3, 5))):
+                data = mutate(data, rng, corpus)
         done += 1
         try:
             check(bytes(data))
@@ -109,7 +109,8 @@ def fuzz(kind: str, corpus_dir: Path, *, seconds: float, runs: int, seed: int, a
             if str(exc) not in findings.values():
                 artifacts.mkdir(parents=True, exist_ok=True)
                 (artifacts / f"crash-{digest}").write_bytes(bytes(data))
-                print(f"FINDING {artifacts / f'crash-{digest}'}: {exc}", file=sys.stderr)
+                if len(set(findings.values())) < 20:  # the first 20 distinct ones are printed
+                    print(f"FINDING {artifacts / f'crash-{digest}'}: {str(exc)[:300]}", file=sys.stderr)
             findings[digest] = str(exc)
     rate = done / max(time.monotonic() - start, 1e-9)
     print(f"mutate {kind}: {done} inputs in {time.monotonic() - start:.1f} s ({rate:.0f}/s), "

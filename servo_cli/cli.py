@@ -15,6 +15,7 @@ from .commands.plot import plot
 from .commands.replay import replay_command
 from .commands.simulate import simulate
 from .errors import ServoCliError
+from .log.errors import one_line
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -61,8 +62,15 @@ def main(argv: list[str] | None = None) -> int:
     except (ServoCliError, ValueError, OSError, KeyError) as exc:
         if debug:
             raise
-        message = str(exc) if not isinstance(exc, KeyError) else f"missing {exc}"
-        click.echo(f"error: {message}", err=True)
+        if isinstance(exc, KeyError):
+            message = f"missing {exc}"
+        elif isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+            # "run.mcap: No such file or directory", like every other message: the file first
+            names = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+            message = f"{names}: {exc.strerror}"
+        else:
+            message = str(exc)
+        click.echo(f"error: {one_line(message)}", err=True)
         return 1
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)

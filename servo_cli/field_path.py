@@ -10,7 +10,10 @@ from typing import Any, Union
 
 Step = Union[str, int]
 
-_TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z_][A-Za-z0-9_]*)|\[\s*(?P<index>-?\d+)\s*\]|(?P<dot>\.))")
+_TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z_][A-Za-z0-9_]*)|\[\s*(?P<index>-?[0-9]+)\s*\]|(?P<dot>\.))", re.ASCII)
+#: Largest index magnitude (a sequence index is a C ssize_t; longer digit strings are refused
+#: before ``int()``, which has a digit limit of its own).
+_MAX_INDEX = 2**63 - 1
 
 
 class FieldPathError(ValueError):
@@ -41,7 +44,10 @@ def parse_field_path(text: str) -> tuple[Step, ...]:
         else:
             if expect_name:
                 raise FieldPathError(f"bad field path {text!r}: a name must follow '.' at column {pos + 1}")
-            steps.append(int(m.group("index")))
+            digits = m.group("index")
+            if len(digits.lstrip("-").lstrip("0")) > 19 or abs(int(digits)) > _MAX_INDEX:
+                raise FieldPathError(f"bad field path {text[:60]!r}: index at column {pos + 1} is too large")
+            steps.append(int(digits))
         pos = m.end()
     if expect_name:
         raise FieldPathError(f"bad field path {text!r}: ends with '.'")
@@ -71,7 +77,7 @@ def get_field(message: Any, steps: tuple[Step, ...]) -> Any:
         except (KeyError, AttributeError):
             where = format_field_path(steps[:i]) or "the message"
             raise FieldPathError(f"field path {format_field_path(steps)!r}: {where} has no field {step!r}") from None
-        except IndexError:
+        except (IndexError, OverflowError):
             where = format_field_path(steps[:i]) or "the message"
             raise FieldPathError(f"field path {format_field_path(steps)!r}: index {step} out of range in {where}") from None
         except TypeError:

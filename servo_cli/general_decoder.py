@@ -7,6 +7,8 @@ decoder factory; slower than the bulk path (see BENCHMARKS.md).
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from types import SimpleNamespace
 from typing import Callable, Mapping, Sequence
@@ -15,6 +17,7 @@ import numpy as np
 
 from .field_path import FieldPathError, get_number, parse_field_path
 from .log import ChannelInfo, UnsupportedChannelError
+from .log.errors import one_line
 
 
 def _json_decoder(channel: ChannelInfo) -> Callable[[bytes], object]:
@@ -30,7 +33,9 @@ def _cdr_decoder(channel: ChannelInfo) -> Callable[[bytes], object]:
     except ImportError:  # pragma: no cover - a declared dependency
         raise UnsupportedChannelError(channel.topic, "decoding general ROS 2 messages needs mcap-ros2-support") from None
     schema = SimpleNamespace(name=channel.schema_name, encoding=channel.schema_encoding, data=channel.schema_data, id=channel.schema_id)
-    decoder = DecoderFactory().decoder_for("cdr", schema)
+    # its schema parser prints the offending line to stderr before raising: the error says it
+    with contextlib.redirect_stderr(io.StringIO()):
+        decoder = DecoderFactory().decoder_for("cdr", schema)
     if decoder is None:
         raise UnsupportedChannelError(channel.topic, f"no ROS 2 decoder for schema encoding {channel.schema_encoding!r}")
     return decoder
@@ -51,7 +56,7 @@ class FieldPathDecoder:
             except UnsupportedChannelError:
                 raise
             except Exception as exc:  # a schema the ROS 2 parser rejects
-                raise UnsupportedChannelError(channel.topic, f"cannot parse its ros2msg schema {channel.schema_name!r}: {exc}") from None
+                raise UnsupportedChannelError(channel.topic, f"cannot parse its ros2msg schema {channel.schema_name!r}: {one_line(str(exc))}") from None
         else:
             raise UnsupportedChannelError(
                 channel.topic,
@@ -76,7 +81,7 @@ class FieldPathDecoder:
             except FieldPathError:
                 raise
             except Exception as exc:
-                raise ValueError(f"topic {self.channel.topic!r}: message {i} of a chunk does not decode: {exc}") from None
+                raise ValueError(f"topic {self.channel.topic!r}: message {i} of a chunk does not decode: {one_line(str(exc))}") from None
             for f, st in steps:
                 out[f][i] = get_number(msg, st)
         return out

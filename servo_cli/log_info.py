@@ -76,8 +76,11 @@ def summarize_log(path: str | os.PathLike[str]) -> LogSummary:
         try:
             params = json.loads(own["parameters"])
         except ValueError:
+            params = None
+        if not isinstance(params, dict):  # not a JSON object: shown raw, like the other keys
             params = {}
+        else:
+            own = {k: v for k, v in own.items() if k != "parameters"}
     for key, value in own.items():
-        if key != "parameters":
-            params.setdefault(f"log.{key}", value)
+        params.setdefault(f"log.{key}", value)
     return LogSummary(os.fspath(path), duration, rate, start, end, chunks, items, meta, params)

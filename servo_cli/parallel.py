@@ -7,7 +7,7 @@ the tasks' order whatever the backend. Results are small (a few numbers per task
 Backends:
 
 - ``dask``: an embedded ``distributed.LocalCluster`` on the loopback interface (``workers``
-  processes of one thread each, no dashboard), or, with ``scheduler="tcp://HOST:PORT"``, an
+  processes of one thread each, no dashboard, no profiler: :data:`EMBEDDED_CLUSTER_CONFIG`), or, with ``scheduler="tcp://HOST:PORT"``, an
   existing Dask cluster used as it is (its workers must have ``servo-uio`` installed and, for
   replays, see the log files at the same paths). Needs ``pip install "servo-uio[dask]"``.
 - ``processes``: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (forked
@@ -20,6 +20,7 @@ Every backend runs the same function on the same inputs, so the results are iden
 """
 from __future__ import annotations
 
+import importlib
 import logging
 import multiprocessing
 import os
@@ -33,6 +34,11 @@ from typing import Any, Callable, Sequence
 from .errors import ServoCliError
 
 BACKENDS = ("auto", "dask", "processes", "serial")
+#: Dask settings of the embedded LocalCluster (a cluster given by address keeps its own).
+EMBEDDED_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
 DASK_HINT = 'Dask is not installed: pip install "servo-uio[dask]" (dask and distributed)'
 
 
@@ -66,17 +72,18 @@ class RunInfo:
     where: str  # e.g. "LocalCluster", "tcp://127.0.0.1:8786", "ProcessPoolExecutor"
     workers: int
     tasks: int
-    startup: float  # starting the cluster or the pool (and connecting)
+    startup: float  # starting the cluster or the pool (and connecting), workers warmed up
     compute: float  # from the first submission to the last result
+    shutdown: float = 0.0  # closing the pool or the cluster
 
     def as_dict(self) -> dict:
         return {"backend": self.backend, "where": self.where, "workers": self.workers, "tasks": self.tasks,
-                "startup_s": self.startup, "compute_s": self.compute}
+                "startup_s": self.startup, "compute_s": self.compute, "shutdown_s": self.shutdown}
 
     def describe(self) -> str:
         what = {"dask": f"Dask ({self.where})", "processes": "a process pool", "serial": "this process"}[self.backend]
         return (f"{self.tasks} tasks on {what}, {self.workers} worker{'s' if self.workers != 1 else ''}: "
-                f"{self.compute:.3g} s (start-up {self.startup:.3g} s)")
+                f"{self.compute:.3g} s (start-up {self.startup:.3g} s, shut-down {self.shutdown:.3g} s)")
 
 
 def have_dask() -> bool:
@@ -163,8 +170,9 @@ def _run_processes(fn, tasks, workers, on_done):
     t0 = time.perf_counter()
     results: list[Any] = [None] * len(tasks)
     with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context()) as pool:
-        # the workers start on the first submission: time start-up with a no-op on each
-        list(pool.map(_noop, range(workers)))
+        # the workers start on the first submission: time start-up (with the task's module
+        # imported) apart from the work
+        list(pool.map(_warm, [fn.__module__] * workers))
         t1 = time.perf_counter()
         futures = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
         pending = set(futures)
@@ -182,22 +190,30 @@ def _run_processes(fn, tasks, workers, on_done):
                 if on_done is not None:
                     on_done(done_count)
         t2 = time.perf_counter()
-    return results, RunInfo("processes", "ProcessPoolExecutor", workers, len(tasks), t1 - t0, t2 - t1)
+    return results, RunInfo("processes", "ProcessPoolExecutor", workers, len(tasks), t1 - t0, t2 - t1,
+                            time.perf_counter() - t2)
 
 
-def _noop(_: Any) -> None:
-    return None
+def _warm(module: str) -> None:
+    """Imports the task's module in a worker (so the first task does not pay for it)."""
+    importlib.import_module(module)
 
 
 def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
+    t0 = time.perf_counter()  # start-up includes importing distributed (about 0.4 s)
     from distributed import Client, LocalCluster, as_completed
 
-    t0 = time.perf_counter()
     cluster = None
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+            import dask
+
+            # Short CPU-bound tasks: no statistical profiler sampling the worker's stack every
+            # 10 ms, and no MALLOC_TRIM_THRESHOLD_ handing memory back to the OS (its page
+            # faults on every large numpy array): together 20-30 % of a task's time here.
+            with dask.config.set(EMBEDDED_CLUSTER_CONFIG):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None, silence_logs=logging.ERROR)
             client = Client(cluster, set_as_default=False)
             where = "LocalCluster"
         else:
@@ -206,8 +222,16 @@ def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
             except (OSError, TimeoutError) as exc:
                 raise ServoCliError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             where = scheduler
-            workers = max(1, sum(client.nthreads().values()))
+            workers = sum(client.nthreads().values())
+            if workers == 0:
+                client.close()
+                raise ServoCliError(f"the Dask scheduler at {scheduler} has no workers")
         try:
+            try:
+                client.run(_warm, fn.__module__)
+            except Exception as exc:  # e.g. ModuleNotFoundError from a worker
+                raise ServoCliError(f"the Dask workers cannot import {fn.__module__} (is servo-uio installed "
+                                    f"on them?): {type(exc).__name__}: {exc}") from None
             t1 = time.perf_counter()
             futures = client.map(fn, tasks, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
@@ -228,4 +252,4 @@ def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
     finally:
         if cluster is not None:
             cluster.close()
-    return results, RunInfo("dask", where, workers, len(tasks), t1 - t0, t2 - t1)
+    return results, RunInfo("dask", where, workers, len(tasks), t1 - t0, t2 - t1, time.perf_counter() - t2)

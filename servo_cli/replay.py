@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _core
 from .errors import ServoCliError
-from .field_path import parse_field_path
+from .field_path import FieldPathError, parse_field_path
 from .general_decoder import field_path_factory
 from .log import LogReader, topics
 from .log.topics import split_topic_field
@@ -57,7 +57,10 @@ class SignalRef:
             topic, path = split_topic_field(text)
         except ValueError:
             raise ServoCliError(f"{option}: expected TOPIC:FIELD (e.g. /drive:position), got {text!r}") from None
-        parse_field_path(path)  # syntax check (FieldPathError names the problem)
+        try:
+            parse_field_path(path)
+        except FieldPathError as exc:
+            raise ServoCliError(f"{option}: {exc}") from None
         return cls(topic, path)
 
     def __str__(self) -> str:
@@ -345,7 +348,10 @@ def make_estimators(names: Sequence[str], params: dict, dt: float, uio_form: str
         elif name == "ndo":
             out[name] = _core.Ndo(a=a, b=b, L=params["L"], dt=dt)
         elif name == "smo":
-            out[name] = _core.Smo(a=a, b=b, sigma=params["sigma"], k=params["smo_k"], dt=dt)
+            try:
+                out[name] = _core.Smo(a=a, b=b, sigma=params["sigma"], k=params["smo_k"], dt=dt)
+            except ValueError as exc:  # the C++ names its filter constant 'k': here it is smo_k
+                raise ValueError(str(exc).replace("'k'", "'smo_k' (--smo-k, default k)")) from None
         else:
             raise ServoCliError(f"unknown estimator {name!r}: choose from {', '.join(ESTIMATORS)} or all")
     return out
@@ -464,6 +470,7 @@ def replay(
         Called with the fraction of the log's time span done.
     """
     options = options or ReplayOptions()
+    _check_options(options)
     if options.uio_form not in UIO_FORMS:
         raise ServoCliError(f"unknown UIO form {options.uio_form!r}: choose position or velocity")
     unknown = [e for e in options.estimators if e not in ESTIMATORS]
@@ -652,6 +659,21 @@ class _Run:
             else:
                 for name in outputs:
                     outputs[name][s0:s1] = self.held[name]
+
+
+def _check_options(options: ReplayOptions) -> None:
+    """Rejects bad replay settings before any work, naming the option."""
+    checks = (
+        ("--t-min", options.t_min, math.isfinite(options.t_min)),
+        ("--pair-tolerance", options.pair_tolerance,
+         options.pair_tolerance is None or (math.isfinite(options.pair_tolerance) and options.pair_tolerance >= 0)),
+        ("--max-position", options.max_position, math.isfinite(options.max_position) and options.max_position > 0),
+        ("--max-voltage", options.max_voltage, math.isfinite(options.max_voltage) and options.max_voltage > 0),
+    )
+    for name, value, ok in checks:
+        if not ok:
+            allowed = "finite" if name == "--t-min" else ("finite and >= 0" if name == "--pair-tolerance" else "finite and > 0")
+            raise ServoCliError(f"invalid {name} {value!r}: must be {allowed}")
 
 
 def _paths(position, voltage, truth):

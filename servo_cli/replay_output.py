@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
 from typing import Sequence
 
 import numpy as np
 
 from .errors import ServoCliError
 from .log import LogWriter, MessageSchema, topics
+from .outputs import lock_temp, temp_path
 
 ESTIMATOR_INPUT = MessageSchema("servo_uio/msg/EstimatorInput", [("position", "float64"), ("voltage", "float64")])
 INPUT_TOPIC = "/replay/input"
@@ -61,9 +61,15 @@ class CsvEstimates:
     def __init__(self, path: str, estimators: Sequence[str]) -> None:
         self.path = path
         self.estimators = tuple(estimators)
-        folder, base = os.path.split(os.path.abspath(path))
-        self._tmp = os.path.join(folder, f".{base}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-        self._fh = open(self._tmp, "w", newline="\n", encoding="ascii")
+        while True:
+            self._tmp = temp_path(path)
+            try:
+                fd = os.open(self._tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                break
+            except FileExistsError:  # pragma: no cover - 32 random bits collided
+                continue
+        lock_temp(fd)  # a later run does not take it for a stale file of a dead process
+        self._fh = os.fdopen(fd, "w", newline="\n", encoding="ascii")
         self._fh.write(",".join(("time", "log_time_ns") + self.estimators) + "\n")
         self._fmt = ",".join(["%.17g", "%d"] + ["%.17g"] * len(self.estimators))
 

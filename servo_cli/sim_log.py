@@ -10,6 +10,7 @@ import numpy as np
 
 from .errors import ServoCliError
 from .log import LogReader, LogWriter, topics
+from .log.errors import one_line
 from .scenario import Scenario
 
 #: Version of the log layout (topics, schemas, metadata keys).
@@ -150,10 +151,16 @@ def read_simulation_log(path: str | os.PathLike[str]) -> tuple[Scenario | None, 
             try:
                 scenario = scenario_from_json(meta["parameters"])
             except (ValueError, TypeError, AttributeError) as exc:
-                raise ServoCliError(
+                raise ServoCliError(one_line(
                     f"{name}: metadata {topics.METADATA_NAME!r} has unreadable 'parameters': {exc}"
-                ) from None
+                )) from None
         wanted = [t for t in _SIGNALS if t in reader.topics]
+        for topic in wanted:
+            schema = reader.channel(topic).fixed_schema
+            lacking = [f for f in _SIGNALS[topic] if schema is not None and f not in schema.field_names]
+            if lacking:
+                raise ServoCliError(f"{name}: topic {topic!r} has schema {schema.name!r}, without the field(s) "
+                                    f"{', '.join(lacking)} of a simulation log")
         data = reader.read_all(wanted)
     counts = {topic: len(data[topic]["log_time"]) for topic in wanted}
     if len(set(counts.values())) > 1:

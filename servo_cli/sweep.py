@@ -201,8 +201,8 @@ def run_point(task: PointTask) -> dict:
         estimates = {e: r.signals[e] for e in task.estimators}
         tracking = float("nan")
         uio_form = task.replay_options.uio_form
-    scores = {e: tuning.score(time, force, f, tuning.response_model(e, params, uio_form), dt, task.t_min)
-              for e, f in estimates.items()}
+    scores = tuning.score_all(time, force, {e: (f, tuning.response_model(e, params, uio_form))
+                                            for e, f in estimates.items()}, dt, task.t_min)
     return {"index": task.index, "tracking_rms": tracking, "estimators": scores}
 
 
@@ -404,12 +404,14 @@ def _parabola(x: np.ndarray, y: np.ndarray, i: int, log: bool) -> float | None:
     return float(np.exp(v) if log else v)
 
 
-def reference_truth(spec: SweepSpec) -> tuning.Truth:
-    """The truth of the base setting (the scenario, or the log replayed at its parameters)."""
+def reference_truth(spec: SweepSpec, extra: Mapping[str, Any] | None = None) -> tuning.Truth:
+    """The truth of the base setting (the scenario, or the log replayed at its parameters),
+    with ``extra`` parameters on top."""
+    settings = {**_settings(spec), **(extra or {})}
     if spec.mode == "simulate":
         from .simulation import simulate
 
-        sc = Scenario.from_mapping(_settings(spec), spec.scenario)
+        sc = Scenario.from_mapping(settings, spec.scenario)
         res = simulate(sc)
         q = sc.encoder_resolution if sc.measurement == "encoder" else 0.0
         params = {"a": sc.a, "b": sc.b, "k": sc.k, "p": sc.p, "L": sc.L, "smo_k": sc.smo_k}
@@ -417,7 +419,7 @@ def reference_truth(spec: SweepSpec) -> tuning.Truth:
     from .replay import replay
 
     opts = spec.replay_options
-    opts = replace(opts, parameters=replace(opts.parameters, **_settings(spec)), estimators=spec.estimators)
+    opts = replace(opts, parameters=replace(opts.parameters, **settings), estimators=spec.estimators)
     r = replay(spec.log, opts, keep=True)
     q = spec.encoder_resolution
     if q is None:
@@ -468,32 +470,48 @@ def smallest_step(position: np.ndarray) -> float:
     return float(d.min()) if d.size else 0.0
 
 
+#: At most this many groups (values of the other swept parameters) get a recommendation.
+MAX_RECOMMENDATION_GROUPS = 12
+
+
 def _recommendations(spec: SweepSpec, result: SweepResult) -> list[dict]:
-    """The model's optimum for each linear estimator whose time constant is swept (alone)."""
+    """The model's optimum for each linear estimator whose time constant (k, or L, p) is swept,
+    for each combination of the other swept parameters (e.g. each encoder resolution)."""
     swept = spec.swept
-    if len(swept) != 1:
-        return []
-    name = swept[0]
     tied = spec.tied()
+    name = next((n for n in swept if n in ("k", "L", "p")), None)
+    if name is None:
+        return []
+    others = [n for n in swept if n != name]
     todo = []
     for est in ("uio", "ndo", "eso"):
-        if est not in spec.estimators:
-            continue
         pname = tuning.TIME_CONSTANT[est][0]
-        if name == pname or (name == "k" and pname in tied):
+        if est in spec.estimators and (name == pname or (name == "k" and pname in tied)):
             todo.append(est)
-    if not todo:
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(result.points):
+        groups.setdefault(tuple(p["parameters"][n] for n in others), []).append(i)
+    if not todo or len(groups) > MAX_RECOMMENDATION_GROUPS:
         return []
-    truth = reference_truth(spec)
     out = []
-    for est in todo:
-        pname = tuning.TIME_CONSTANT[est][0]
-        values = [p["parameters"][pname] for p in result.points]
-        taus = values if pname == "k" else [1.0 / v for v in values]
-        rec = tuning.recommend(truth, est, taus)
-        rec["swept"] = name
-        rec["swept_star"] = rec["tau_star"] if name == "k" else rec["value_star"]
-        if est in result.best:
-            rec["sweep_best"] = result.best[est]
-        out.append(rec)
+    for key, members in groups.items():
+        group = dict(zip(others, key))
+        truth = reference_truth(spec, group)
+        for est in todo:
+            pname = tuning.TIME_CONSTANT[est][0]
+            values = [result.points[i]["parameters"][pname] for i in members]
+            taus = values if pname == "k" else [1.0 / v for v in values]
+            rec = tuning.recommend(truth, est, taus)
+            rec["swept"] = name
+            rec["group"] = group
+            rec["swept_star"] = rec["tau_star"] if name == "k" else rec["value_star"]
+            rms = [result.points[i]["estimators"][est]["rms"] for i in members]
+            j = int(np.nanargmin(rms))
+            xs = np.array([result.points[i]["parameters"][name] for i in members], dtype=float)
+            best = {"point": members[j], "parameters": {name: float(xs[j])}, "rms": float(rms[j]),
+                    "at_edge": j in (0, len(xs) - 1)}
+            g = spec.grids[name]
+            best["refined"] = _parabola(xs, np.array(rms, dtype=float), j, g.spacing == "log")
+            rec["sweep_best"] = best
+            out.append(rec)
     return out

@@ -85,50 +85,96 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
+def _fast_len(n: int) -> int:
+    """The smallest 5-smooth integer >= n (a fast FFT length)."""
+    best = 1 << max(0, int(n - 1).bit_length())
+    p5 = 1
+    while p5 < 2 * n:
+        p35 = p5
+        while p35 < 2 * n:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+class DelayFit:
+    """Finds the delay [s] minimising ``sum_{n >= start} (f_hat[n] - force[n - d])^2`` over
+    ``0 <= d <= min(start, max_lag/dt)`` samples, refined by a parabola through the three best
+    (``nan`` if ``start < 2``). The truth's spectrum and energies are computed once for all
+    estimates of one run."""
+
+    def __init__(self, force: np.ndarray, start: int, dt: float, max_lag: float = MAX_LAG) -> None:
+        force = np.asarray(force, dtype=np.float64)
+        self.m = int(min(start, round(max_lag / dt)))
+        self.start, self.dt = start, dt
+        self.n = force.size - start
+        if self.m < 2 or self.n < 2:
+            return
+        b = force[start - self.m:]  # b[j] = force[start - m + j]
+        self.size = _fast_len(self.n + b.size)
+        self.B = np.fft.rfft(b, self.size)
+        c2 = np.concatenate([[0.0], np.cumsum(b * b)])
+        s = np.arange(self.m + 1)
+        self.energy = c2[s + self.n] - c2[s]  # sum_i b[i + s]^2
+
+    def delay(self, f_hat: np.ndarray) -> float:
+        if self.m < 2 or self.n < 2:
+            return float("nan")
+        a = np.asarray(f_hat[self.start:], dtype=np.float64)
+        # r[s] = sum_i a[i] b[i + s], s = 0..m; the delay d = m - s
+        r = np.fft.irfft(self.B * np.conj(np.fft.rfft(a, self.size)), self.size)[: self.m + 1]
+        cost = (self.energy - 2.0 * r)[::-1]  # by increasing delay d = 0..m
+        i = int(np.argmin(cost))
+        frac = 0.0
+        if 0 < i < self.m:
+            c0, c1, c3 = cost[i - 1], cost[i], cost[i + 1]
+            den = c0 - 2 * c1 + c3
+            if den > 0:
+                frac = 0.5 * (c0 - c3) / den
+        return float((i + frac) * self.dt)
+
+
 def best_delay(f_hat: np.ndarray, force: np.ndarray, start: int, dt: float, max_lag: float = MAX_LAG) -> float:
-    """The delay [s] minimising ``sum_{n >= start} (f_hat[n] - force[n - d])^2`` over
-    ``0 <= d <= min(start, max_lag/dt)`` samples, refined by a parabola; ``nan`` if ``start < 2``."""
-    m = int(min(start, round(max_lag / dt)))
-    a = np.asarray(f_hat[start:], dtype=np.float64)
-    if m < 2 or a.size < 2:
-        return float("nan")
-    b = np.asarray(force[start - m:], dtype=np.float64)  # b[j] = force[start - m + j]
-    n = a.size
-    size = 1 << int(math.ceil(math.log2(n + b.size)))
-    # r[s] = sum_i a[i] b[i + s], s = 0..m; the delay d = m - s
-    r = np.fft.irfft(np.fft.rfft(b, size) * np.conj(np.fft.rfft(a, size)), size)[: m + 1]
-    c2 = np.concatenate([[0.0], np.cumsum(b * b)])
-    energy = c2[np.arange(m + 1) + n] - c2[np.arange(m + 1)]  # sum_i b[i + s]^2
-    cost = energy - 2.0 * r  # + sum a^2, a constant
-    d = m - np.arange(m + 1)
-    cost, d = cost[::-1], d[::-1]  # by increasing delay
-    i = int(np.argmin(cost))
-    frac = 0.0
-    if 0 < i < m:
-        c0, c1, c3 = cost[i - 1], cost[i], cost[i + 1]
-        den = c0 - 2 * c1 + c3
-        if den > 0:
-            frac = 0.5 * (c0 - c3) / den
-    return float((d[i] + frac) * dt)
+    """:class:`DelayFit` for one estimate."""
+    return DelayFit(force, start, dt, max_lag).delay(f_hat)
+
+
+def score_all(time: np.ndarray, force: np.ndarray, estimates: Mapping[str, tuple[np.ndarray, Response]], dt: float,
+              t_min: float) -> dict[str, dict[str, float]]:
+    """rms, max, noise, lag [s] and lag_error of each estimate ``name -> (f_hat, response)``
+    (module docstring); what the estimates share (``H F``, the truth's spectrum) once."""
+    time = np.asarray(time)
+    force = np.asarray(force, dtype=np.float64)
+    window = (time >= t_min) & np.isfinite(force)
+    clean = np.nan_to_num(force)
+    start = int(np.argmax(time >= t_min)) if np.any(time >= t_min) else len(time)
+    fit = DelayFit(clean, start, dt) if np.all(np.isfinite(force[start:])) else None
+    filtered: dict[Response, np.ndarray] = {}
+    out = {}
+    for name, (f_hat, response) in estimates.items():
+        f_hat = np.asarray(f_hat, dtype=np.float64)
+        if response not in filtered:
+            filtered[response] = lowpass(clean, response.tau, dt, response.order)
+        hf = filtered[response]
+        err = (force - f_hat)[window]
+        out[name] = {
+            "rms": _rms(err),
+            "max": float(np.max(np.abs(err))) if err.size else float("nan"),
+            "noise": _rms((f_hat - hf)[window]),
+            "lag": fit.delay(f_hat) if fit is not None else float("nan"),
+            "lag_error": _rms((force - hf)[window]),
+        }
+    return out
 
 
 def score(time: np.ndarray, force: np.ndarray, f_hat: np.ndarray, response: Response, dt: float,
           t_min: float) -> dict[str, float]:
     """rms, max, noise, lag [s] and lag_error of one estimate (module docstring)."""
-    time = np.asarray(time)
-    force = np.asarray(force, dtype=np.float64)
-    f_hat = np.asarray(f_hat, dtype=np.float64)
-    window = (time >= t_min) & np.isfinite(force)
-    err = (force - f_hat)[window]
-    hf = lowpass(np.nan_to_num(force), response.tau, dt, response.order)
-    start = int(np.argmax(time >= t_min)) if np.any(time >= t_min) else len(time)
-    return {
-        "rms": _rms(err),
-        "max": float(np.max(np.abs(err))) if err.size else float("nan"),
-        "noise": _rms((f_hat - hf)[window]),
-        "lag": best_delay(f_hat, np.nan_to_num(force), start, dt) if np.all(np.isfinite(force[start:])) else float("nan"),
-        "lag_error": _rms((force - hf)[window]),
-    }
+    return score_all(time, force, {"_": (f_hat, response)}, dt, t_min)["_"]
 
 
 # ------------------------------------------------------------------------------------------

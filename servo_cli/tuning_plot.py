@@ -39,20 +39,34 @@ def plot_sweep(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
             label = _LABELS.get(e, e) + ("" if not others else " " + ", ".join(f"{n}={v:g}" for n, v in zip(others, combo)))
             for ax, metric, scale in zip(axes, ("rms", "noise", "lag"), (1.0, 1.0, 1e3)):
                 y = np.array([result.points[i]["estimators"][e][metric] for i in sel], dtype=float) * scale
-                ax.plot(x[order], y[order], styles[ci % len(styles)], marker=".", color=COLORS.get(e), lw=1.2,
-                        label=label if ax is axes[0] else None)
-    for e, b in result.best.items():
-        p = result.points[b["point"]]
-        axes[0].plot([p["parameters"][xname]], [b["rms"]], "*", ms=14, color=COLORS.get(e), mec="k",
-                     label=f"best {e}: {xname} = {p['parameters'][xname]:.3g}")
+                # one line per estimator (the NDO, equal to the UIO at L = 1/k, dashed over it), or
+                # a line style per value of the other swept parameters
+                ls = styles[ci % len(styles)] if others else ("--" if e == "ndo" else "-")
+                wide = e == "uio" and not others and "ndo" in spec.estimators
+                ax.plot(x[order], y[order], ls, marker="" if e == "ndo" and not others else ".", color=COLORS.get(e),
+                        lw=3.0 if wide else 1.2, label=label if ax is axes[0] else None)
+    # the best point: per estimator, and per value of the other swept parameters
+    for ci, combo in enumerate(combos):
+        sel = [i for i, p in enumerate(result.points) if all(p["parameters"][n] == v for n, v in zip(others, combo))]
+        for e in spec.estimators:
+            rms = np.array([result.points[i]["estimators"][e]["rms"] for i in sel], dtype=float)
+            if not np.isfinite(rms).any():
+                continue
+            j = sel[int(np.nanargmin(rms))]
+            xb = result.points[j]["parameters"][xname]
+            axes[0].plot([xb], [np.nanmin(rms)], "*", ms=14, color=COLORS.get(e), mec="k",
+                         label=f"best {e}: {xname} = {xb:.3g}")
     for rec in result.recommendations:
+        if rec["swept"] != xname:
+            continue
         tau = np.array(rec["curve"]["tau"])
         xs = tau if rec["swept"] == "k" else 1.0 / tau
-        axes[0].plot(xs, rec["curve"]["rms"], "--", color=COLORS.get(rec["estimator"]), lw=1, alpha=0.7,
-                     label=f"model {rec['estimator']}: {xname}* = {rec['swept_star']:.3g}")
-        axes[0].axvline(rec["swept_star"], color=COLORS.get(rec["estimator"]), ls=":", lw=1)
-        axes[1].plot(xs, rec["curve"]["noise"], "--", color=COLORS.get(rec["estimator"]), lw=1, alpha=0.7,
-                     label=f"model {rec['estimator']}: q/sqrt(12) ||h||_2")
+        group = "".join(f", {n}={v:g}" for n, v in rec.get("group", {}).items())
+        axes[0].plot(xs, rec["curve"]["rms"], ":", color=COLORS.get(rec["estimator"]), lw=1.5, alpha=0.8,
+                     label=f"model {rec['estimator']}{group}: {xname}* = {rec['swept_star']:.3g}")
+        axes[0].axvline(rec["swept_star"], color=COLORS.get(rec["estimator"]), ls="-.", lw=0.8)
+        axes[1].plot(xs, rec["curve"]["noise"], ":", color=COLORS.get(rec["estimator"]), lw=1.5, alpha=0.8,
+                     label=f"model {rec['estimator']}{group}: q/sqrt(12) ||h||_2")
     unit = _UNITS.get(xname, "")
     for ax, title in zip(axes, ("rms(F - F_hat) [N]", "noise: rms(F_hat - H F) [N]", "lag [ms]")):
         ax.set_xlabel(f"{xname}" + (f" [{unit}]" if unit else ""))

@@ -1,10 +1,55 @@
 """``servo-cli import``: recorded drive data (.mat or CSV) -> this project's MCAP log."""
 from __future__ import annotations
 
+import math
+
 import click
 
+from ..errors import ServoCliError
 from ..importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
 from ..outputs import check_output
+
+#: The design's limits that do not depend on the sample time (docs/design.md); those that do
+#: (k >= dt, p dt <= 1, L dt <= 1) are checked once the recording's sample time is known.
+_POSITIVE = {"b": "the moving mass", "k": "the UIO filter constant", "p": "the ESO pole", "L": "the NDO gain",
+             "sigma": "the SMO switching gain", "smo_k": "the SMO filter constant"}
+
+
+def _check_parameters(params: dict) -> None:
+    """Rejects impossible estimator parameters before the input is read."""
+    for name, value in params.items():
+        if value is None:
+            continue
+        flag = "--" + name.replace("_", "-")
+        if not math.isfinite(value):
+            raise ServoCliError(f"invalid parameter '{name}' ({flag}) = {value!r}: must be finite")
+        if name in _POSITIVE and not value > 0:
+            raise ServoCliError(f"invalid parameter '{name}' ({flag}) = {value!r}: must be > 0 ({_POSITIVE[name]})")
+
+
+def _check_scales(position_scale, voltage_gain, encoder_resolution) -> None:
+    for name, value, rule, ok in (
+        ("position_scale", position_scale, "finite and non-zero", lambda v: math.isfinite(v) and v != 0),
+        ("voltage_gain", voltage_gain, "finite", math.isfinite),
+        ("encoder_resolution", encoder_resolution, "finite and > 0", lambda v: math.isfinite(v) and v > 0),
+    ):
+        if value is not None and not ok(value):
+            flag = "--" + name.replace("_", "-")
+            raise ServoCliError(f"invalid parameter '{name}' ({flag}) = {value!r}: must be {rule}")
+
+
+def _in_context(path: str, func, *args, **kwargs):
+    """``func(*args, **kwargs)``, with the input file named in any error it raises."""
+    try:
+        return func(*args, **kwargs)
+    except UnicodeDecodeError as exc:
+        raise ServoCliError(f"{path}: not a UTF-8 text (CSV) file: {exc.reason} at byte {exc.start}") from None
+    except (ServoCliError, ValueError) as exc:
+        text = str(exc)
+        if path in text:
+            raise
+        raise ServoCliError(f"{path}: {text}") from None
+
 
 def _parameter_options(func):
     """``--a``, ``--b``, ``--k``, ``--p``, ``--L``, ``--sigma``, ``--smo-k``: recorded in the metadata."""
@@ -72,6 +117,8 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
             raise click.UsageError(f"a CSV import needs {', '.join(missing)} (the header names of the columns)")
     elif delimiter is not None:
         raise click.UsageError("--delimiter applies to CSV files only")
+    _check_parameters(params)
+    _check_scales(position_scale, voltage_gain, encoder_resolution)
     check_output(output, force=force, inputs=(file,))
     options: dict = {}
     if emps:
@@ -87,14 +134,14 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
             options["gain_var"] = None if gain_var.lower() == "none" else gain_var
         if voltage_gain is not None:
             options["voltage_gain"] = voltage_gain
-        result = import_mat(file, output, **options)
+        result = _in_context(file, import_mat, file, output, **options)
     else:
         options.update({f"{role}_column": name for role, name in names.items() if name is not None})
         if voltage_gain is not None:
             options["voltage_gain"] = voltage_gain
         if delimiter is not None:
             options["delimiter"] = delimiter
-        result = import_csv(file, output, **options)
+        result = _in_context(file, import_csv, file, output, **options)
     meta = result.metadata
     click.echo(
         f"wrote {result.output}: {result.samples} samples at {1 / result.sample_time:g} Hz "

@@ -1,11 +1,37 @@
 """``servo-cli plot``: the paper's Fig. 1 from a log."""
 from __future__ import annotations
 
+import os
+
 import click
 
+from ..errors import ServoCliError
 from ..figure import plot_fig1
-from ..outputs import check_output
-from ..sim_log import read_simulation_log
+from ..outputs import atomic_file, check_output
+from ..sim_log import _SIGNALS, read_simulation_log
+
+#: The signals Fig. 1 needs (see figure.plot_fig1).
+_NEEDED = ("time", "force", "position", "reference_position")
+
+
+def _image_format(path: str) -> str:
+    """The image format of ``path`` by its extension, checked before any work."""
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        raise ServoCliError(
+            "plotting needs matplotlib: pip install 'servo-uio[plot]' (or pip install matplotlib)"
+        ) from None
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if ext not in formats:
+        raise ServoCliError(f"{path}: unknown image type {('.' + ext) if ext else '(no extension)'}: "
+                            f"use .png, .pdf or .svg (or .{', .'.join(sorted(set(formats) - {'png', 'pdf', 'svg'}))})")
+    return ext
+
+
+def _topics_of(signals: tuple[str, ...]) -> list[str]:
+    return sorted({topic for topic, fields in _SIGNALS.items() if set(fields.values()) & set(signals)})
 
 
 @click.command(epilog="""\b
@@ -21,7 +47,23 @@ Examples:
 def plot(log, output, zoom, force):
     """Fig. 1: (a) tracking, (b) F and the four estimates, (c) zoom, (d) estimation errors."""
     check_output(output, force=force, inputs=(log,))
+    fmt = _image_format(output)
+    lo, hi = zoom
+    if not hi > lo:
+        raise ServoCliError(f"--zoom: the window must have end > start, got {lo:g} {hi:g}")
     scenario, signals = read_simulation_log(log)
+    missing = tuple(k for k in _NEEDED if k not in signals)
+    if missing:
+        raise ServoCliError(
+            f"{log}: not a full simulation log: Fig. 1 needs the topics {', '.join(_topics_of(missing))} "
+            "(servo-cli simulate --log-topics all)"
+        )
+    if len(signals["time"]) < 2:
+        raise ServoCliError(f"{log}: {len(signals['time'])} sample(s): nothing to plot")
     title = None if scenario is None else f"{log}: scenario {scenario.name}, compensating with {scenario.estimator}"
-    plot_fig1(signals, output, zoom=tuple(zoom), title=title)
+    import matplotlib
+
+    # written to a temporary file and renamed: an interrupted plot leaves no partial image
+    with atomic_file(output) as fh, matplotlib.rc_context({"savefig.format": fmt}):
+        plot_fig1(signals, fh, zoom=tuple(zoom), title=title)
     click.echo(f"wrote {output}")

@@ -89,6 +89,8 @@ def simulate(scenario_name, config_path, output, no_log, log_topics, force, t_mi
     scenario = Scenario.from_mapping(file_params, scenario)
     scenario = Scenario.from_mapping({k: v for k, v in overrides.items() if v is not None}, scenario)
     scenario.validate()
+    if t_min != t_min:  # NaN: no sample would be in the metrics window
+        raise click.BadParameter("must be a number of seconds, not nan", param_hint="'--t-min'")
     path = None
     if not no_log:
         path = output or f"{scenario.name}.mcap"

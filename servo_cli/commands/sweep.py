@@ -207,7 +207,7 @@ def _print(result, output, plot_path) -> None:
                + (f"; tied {', '.join(f'{n} = {e}' for n, e in tied.items())}" if tied else "")
                + f"; metrics for t >= {spec.t_min:g} s")
     click.echo(f"ran {result.run.describe()}")
-    cols = spec.swept + ([] if not spec.swept else [])
+    cols = spec.swept
     head = "".join(f"{c:>12}" for c in cols) + f" {'estimator':<10}{'rms [N]':>10}{'max [N]':>10}{'noise [N]':>11}" \
         f"{'lag [ms]':>10}{'lag err [N]':>12}"
     if spec.mode == "simulate":
@@ -244,8 +244,9 @@ def _print_recommendation(result, rec) -> None:
     q, dt = rec["q"], rec["dt"]
     pname = rec["parameter"]
     form = {"velocity": "(5) on a velocity", "position": "from the position, 1/(ks+1)^2"}.get(rec.get("uio_form") or "", "")
+    group = ", ".join(f"{n} = {_fmt(v)}" for n, v in rec.get("group", {}).items())
     click.echo(f"recommendation for the {e.upper()}'s {name}" + (f" ({form})" if e == "uio" and form else "")
-               + f", dt = {dt:g} s ({1 / dt:g} Hz), encoder q = {q:g} m:")
+               + (f" at {group}" if group else "") + f", dt = {dt:g} s ({1 / dt:g} Hz), encoder q = {q:g} m:")
     cf = rec.get("closed_form")
     if e == "uio" and cf is not None and cf["c"] > 0:
         n, s, m = cf["n"], cf["s"], cf["m"]

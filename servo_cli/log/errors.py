@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["LogFormatError", "UnsupportedChannelError"]
+__all__ = ["LogFormatError", "UnsupportedChannelError", "one_line"]
+
+
+def one_line(text: str) -> str:
+    """``text`` with every line break and other unprintable character escaped (``\\n``,
+    ``\\x00``, ...), so that a message quoting bytes from a file stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
 
 
 class LogFormatError(ValueError):
@@ -21,7 +29,7 @@ class LogFormatError(ValueError):
     def __init__(self, path: str | os.PathLike[str], problem: str) -> None:
         self.path = os.fspath(path)
         self.problem = problem
-        super().__init__(f"{self.path}: {problem}")
+        super().__init__(one_line(f"{self.path}: {problem}"))
 
     def __reduce__(self):  # keep pickling (multiprocessing) working with two arguments
         return (type(self), (self.path, self.problem))
@@ -45,7 +53,7 @@ class UnsupportedChannelError(ValueError):
         self.reason = reason
         self.path = None if path is None else os.fspath(path)
         where = "" if self.path is None else f"{self.path}: "
-        super().__init__(f"{where}channel {topic!r}: {reason}")
+        super().__init__(one_line(f"{where}channel {topic!r}: {reason}"))
 
     def __reduce__(self):
         return (type(self), (self.topic, self.reason, self.path))

@@ -21,7 +21,7 @@ import numpy as np
 from .channel import ChannelInfo
 from .compression import make_decompressor
 from .decode import DecoderFactory, PayloadDecoder, decoder_for
-from .errors import LogFormatError, UnsupportedChannelError
+from .errors import LogFormatError, UnsupportedChannelError, one_line
 from .gather import gather
 from .records import (
     FOOTER_SIZE,
@@ -160,7 +160,7 @@ class LogReader:
         matches = [ch for ch in self._channels.values() if ch.topic == topic]
         if not matches:
             raise ValueError(
-                f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}"
+                one_line(f"{self.path}: no channel on topic {topic!r}; topics: {', '.join(self.topics)}")
             )
         if len(matches) > 1:
             raise ValueError(
@@ -292,6 +292,72 @@ class LogReader:
             }
         return result
 
+    def check(self) -> dict[int, int]:
+        """Read the whole file once and check it: every Chunk decompressed (and its CRC checked,
+        with ``validate_crc``), its records walked, every Message record's length and channel
+        checked, the per-channel counts compared with the Statistics record, and the DataEnd
+        record's data-section CRC checked (with ``validate_crc``, when the file stores one).
+
+        Opening a log reads only its summary, and reading topics decompresses only the chunks
+        that hold them: this is what ``servo-cli info --check`` runs to verify a whole file.
+
+        Returns
+        -------
+        dict
+            Messages per channel id.
+
+        Raises
+        ------
+        LogFormatError
+            On the first problem found.
+        """
+        counts: dict[int, int] = {}
+        for segment in sorted(self._segments, key=lambda s: s.offset):
+            data = np.frombuffer(self._load(segment), np.uint8)
+            where = f"{'Chunk' if segment.is_chunk else 'records'} at offset {segment.offset}"
+            try:
+                offsets, opcodes, lengths = walk_records(data)
+            except RecordError as err:
+                raise self._fail(f"{where}: {err}") from None
+            is_msg = opcodes == Opcode.MESSAGE
+            if np.any(lengths[is_msg] < 22):
+                raise self._fail(f"{where}: a Message record is too short")
+            ids = gather(data, offsets[is_msg] + 9, np.dtype("<u2")) if is_msg.any() else np.empty(0, np.uint16)
+            for cid, n in zip(*np.unique(ids, return_counts=True)):
+                if int(cid) not in self._channels:
+                    raise self._fail(f"{where}: messages on channel {int(cid)}, which the file does not define")
+                counts[int(cid)] = counts.get(int(cid), 0) + int(n)
+        for cid, ch in self._channels.items():
+            if ch.message_count is not None and ch.message_count != counts.get(cid, 0):
+                raise self._fail(
+                    f"topic {ch.topic!r}: the summary counts {ch.message_count} messages, "
+                    f"the file holds {counts.get(cid, 0)}"
+                )
+        if self.validate_crc:
+            self._check_data_crc()
+        return counts
+
+    def _check_data_crc(self) -> None:
+        end = (self._summary_start or self._footer_at) - RECORD_PREFIX.size - 4
+        if end < self._data_start:
+            return
+        op, length = RECORD_PREFIX.unpack(self._read_at(end, RECORD_PREFIX.size, "DataEnd record"))
+        if op != Opcode.DATA_END or length < 4:
+            return  # no DataEnd where the spec puts it (e.g. padding): nothing to check
+        stored = int.from_bytes(self._read_at(end + RECORD_PREFIX.size, 4, "DataEnd record"), "little")
+        if not stored:
+            return
+        crc, pos = 0, 0
+        while pos < end:
+            block = self._read_at(pos, min(4 << 20, end - pos), "data section")
+            crc = zlib.crc32(block, crc)
+            pos += len(block)
+        if crc != stored:
+            raise self._fail(
+                f"data section CRC mismatch (stored 0x{stored:08x}, computed 0x{crc:08x}): "
+                "the file was changed after it was written"
+            )
+
     # ------------------------------------------------------------------ opening
 
     def _fail(self, problem: str) -> LogFormatError:
@@ -300,7 +366,7 @@ class LogReader:
     def _in_context(self, err: ValueError, where: str) -> ValueError:
         """``err`` with the file and ``where`` in front, of the same class when it takes one
         message (e.g. a field-path error), else a :class:`LogFormatError`."""
-        text = f"{self.path}: {where}: {err}"
+        text = one_line(f"{self.path}: {where}: {err}")
         try:
             again = type(err)(text)
             if str(again) == text:
@@ -335,6 +401,8 @@ class LogReader:
         self._metadata: dict[str, dict[str, str]] = {}
         self._statistics: LogStatistics | None = None
         self._segments: list[_Segment] = []
+        if self._size == 0:
+            raise self._fail("empty file (0 bytes), not an MCAP log")
         if self._file.read(len(MAGIC)) != MAGIC:
             raise self._fail("not an MCAP file (bad leading magic)")
         op, length = RECORD_PREFIX.unpack(
@@ -361,6 +429,7 @@ class LogReader:
             raise self._fail("truncated or corrupt: no Footer record before the trailing magic")
         footer = self._decode(FooterRecord, raw_footer[RECORD_PREFIX.size :])
         self._footer_at = footer_at
+        self._summary_start = footer.summary_start
         self._schema_recs: dict[int, SchemaRecord] = {}
         self._channel_recs: dict[int, ChannelRecord] = {}
         counts: dict[int, int] | None = None
@@ -779,7 +848,8 @@ class LogReader:
                 except LogFormatError:
                     raise
                 except ValueError as err:  # a general decoder's message or field-path error
-                    raise self._in_context(err, f"{where}: {topic}") from None
+                    named = repr(topic) in str(err)
+                    raise self._in_context(err, where if named else f"{where}: {topic}") from None
                 block[topic] = {TIME_KEY: times.astype(np.int64), **columns}
             else:
                 dtypes = _field_dtypes(decoder, names)

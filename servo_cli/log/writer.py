@@ -238,6 +238,7 @@ class LogWriter:
             except FileExistsError:  # pragma: no cover - 32 random bits collided
                 continue
         self._tmp_path = tmp
+        _lock(fd)
         self._file = os.fdopen(fd, "wb", buffering=1 << 20)
         self._finalizer = weakref.finalize(self, _discard, self._file, tmp)
         self._closed = False
@@ -611,6 +612,20 @@ def _str_map(values: Mapping[str, str], what: str) -> dict[str, str]:
             raise TypeError(f"{what}: keys and values must be strings, got {k!r}: {v!r}")
         out[k] = v
     return out
+
+
+def _lock(fd: int) -> None:
+    """An exclusive advisory lock on the temporary file while it is written: a later run
+    that finds the file (this one killed) removes it only if nobody holds the lock
+    (``servo_cli.outputs.remove_stale_temps``); the kernel releases it when the process ends."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # a file system without locks
+        pass
 
 
 def _discard(file, tmp_path: str) -> None:
