@@ -17,6 +17,9 @@ Backends:
   always means ``dask``.
 
 Every backend runs the same function on the same inputs, so the results are identical.
+Worker processes that are spawned (Dask's always, the pool's when the caller has threads)
+import the caller's ``__main__``: a script that calls this must guard its entry point with
+``if __name__ == "__main__":`` (``servo-cli`` does).
 """
 from __future__ import annotations
 

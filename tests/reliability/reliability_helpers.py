@@ -11,6 +11,7 @@ import json
 import os
 import struct
 import subprocess
+import tempfile
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,14 +49,16 @@ def cli(*args: str) -> Run:
 
 
 def cli_process(*args: str, cwd: str | os.PathLike[str] | None = None, timeout: float = 120) -> Run:
-    """``servo-cli ARGS`` as a separate process (``python -m servo_cli``)."""
+    """``servo-cli ARGS`` as a separate process (``python -m servo_cli``), run outside the source
+    tree by default so that the installed package (with its extension) is the one imported."""
     p = subprocess.run([sys.executable, "-m", "servo_cli", *map(str, args)], capture_output=True, text=True,
-                       timeout=timeout, cwd=cwd)
+                       timeout=timeout, cwd=cwd if cwd is not None else tempfile.gettempdir())
     return Run(p.returncode, p.stdout, p.stderr)
 
 
 def spawn(*args: str, cwd: str | os.PathLike[str] | None = None) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "servo_cli", *map(str, args)], cwd=cwd,
+    return subprocess.Popen([sys.executable, "-m", "servo_cli", *map(str, args)],
+                            cwd=cwd if cwd is not None else tempfile.gettempdir(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
