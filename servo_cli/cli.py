@@ -9,11 +9,13 @@ import sys
 
 import click
 
+from .commands.bode import bode_command
 from .commands.import_ import import_command
 from .commands.info import info
 from .commands.plot import plot
 from .commands.replay import replay_command
 from .commands.simulate import simulate
+from .commands.sweep import sweep_command
 from .errors import ServoCliError
 from .log.errors import one_line
 
@@ -43,6 +45,8 @@ cli.add_command(info)
 cli.add_command(plot)
 cli.add_command(replay_command, name="replay")
 cli.add_command(import_command, name="import")
+cli.add_command(sweep_command, name="sweep")
+cli.add_command(bode_command, name="bode")
 
 
 def main(argv: list[str] | None = None) -> int:

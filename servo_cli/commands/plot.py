@@ -45,7 +45,7 @@ Examples:
               help="Window of panel (c) [s].")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 def plot(log, output, zoom, force):
-    """Fig. 1: (a) tracking, (b) F and the four estimates, (c) zoom, (d) estimation errors."""
+    """Draw the paper's Fig. 1 from a log: (a) tracking, (b) F and the estimates, (c) zoom, (d) errors."""
     check_output(output, force=force, inputs=(log,))
     fmt = _image_format(output)
     lo, hi = zoom

@@ -20,7 +20,8 @@ def _estimators(value: str) -> tuple[str, ...]:
         return ESTIMATORS
     bad = [n for n in names if n not in ESTIMATORS]
     if bad or not names:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose uio, eso, ndo, smo, all (or a comma list)")
+        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose uio, eso, ndo, smo, all (or a comma list)",
+                                 param_hint="'--estimator'")
     return tuple(dict.fromkeys(names))
 
 
@@ -70,6 +71,10 @@ installed (pip install "servo-uio[dask]"), else a process pool.""")
 @click.option("--t-min", type=float, default=0.1, show_default=True, help="Metrics window start [s].")
 @click.option("--pair-tolerance", type=float, default=None,
               help="Max time between paired position and voltage samples [s] (default dt/4).")
+@click.option("--max-position", type=float, default=1e3, show_default=True,
+              help="A sample with |position| above this [m] is bad: not fed, the estimate held, reported.")
+@click.option("--max-voltage", type=float, default=1e6, show_default=True,
+              help="A sample with |voltage| (after the gain) above this is bad, likewise.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -80,8 +85,8 @@ installed (pip install "servo-uio[dask]"), else a process pool.""")
               help="Several logs: auto (Dask if installed, else processes), dask, processes or serial.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, force, position, voltage, truth, position_scale, voltage_gain,
-                   a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, as_json, workers, scheduler,
-                   backend, quiet):
+                   a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, as_json,
+                   workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = _estimators(estimator)
     paths = expand_logs(logs)
@@ -90,6 +95,7 @@ def replay_command(logs, estimator, output, force, position, voltage, truth, pos
         position_scale=position_scale, voltage_gain=voltage_gain,
         parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
+        max_position=max_position, max_voltage=max_voltage,
     )
     if len(paths) > 1:
         _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min)
@@ -117,6 +123,14 @@ def replay_command(logs, estimator, output, force, position, voltage, truth, pos
         click.echo(f"irregular intervals (off dt by > 10 %): {result.irregular_intervals}")
     if result.dropped_unpaired:
         click.echo(f"unpaired samples dropped at the ends: {result.dropped_unpaired}")
+    if result.rejected:
+        bad = sum(r["samples"] for r in result.rejected)
+        click.echo(f"bad samples: {bad} in {len(result.rejected)} span(s) (not fed; estimate held; estimators "
+                   f"restarted after each):")
+        for r in result.rejected[:5]:
+            click.echo(f"  {r['time']:.6g} s: {r['samples']} x {r['reason']}")
+        if len(result.rejected) > 5:
+            click.echo(f"  ... {len(result.rejected) - 5} more (see --json)")
     if result.estimate_stats:
         click.echo(f"estimates of F, t >= {t_min:g} s:")
         click.echo(f"{'estimator':<10} {'mean [N]':>12} {'rms [N]':>12} {'min [N]':>12} {'max [N]':>12}")
