@@ -12,17 +12,7 @@ from ..bode import ESTIMATORS, VELOCITIES, bode
 from ..errors import ServoCliError
 from ..outputs import check_output
 from ..scenario import SCENARIOS, scenario_by_name
-
-
-def _estimators(value: str) -> tuple[str, ...]:
-    names = [v.strip() for v in value.split(",") if v.strip()]
-    if names == ["all"]:
-        return ESTIMATORS
-    bad = [n for n in names if n not in ESTIMATORS]
-    if bad or not names:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose {', '.join(ESTIMATORS)}, all (or a comma list)",
-                                 param_hint="--estimator")
-    return tuple(dict.fromkeys(names))
+from .options import parse_estimators
 
 
 @click.command(epilog="""\b
@@ -68,7 +58,7 @@ scenario's; with --tie, a given k sets L = 1/k, p = 1/k and smo_k = k unless the
 def bode_command(scenario_name, a, b, k, p, L, sigma, smo_k, dt, tie, estimator, f_min, f_max, points, amplitude,
                  velocity, measured, output, plot_path, force, as_json):
     """Frequency response F_hat/F of each estimator: analytic and measured."""
-    estimators = _estimators(estimator)
+    estimators = parse_estimators(estimator, ESTIMATORS)
     sc = scenario_by_name(scenario_name or "paper-fig1")
     params = {"a": sc.a, "b": sc.b, "k": sc.k, "p": sc.p, "L": sc.L, "sigma": sc.sigma, "smo_k": sc.smo_k}
     if k is not None and tie:

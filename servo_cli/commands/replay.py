@@ -12,17 +12,7 @@ from ..parallel import BACKENDS, ParallelOptions
 from ..progress import Progress
 from ..replay import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from ..replay_output import output_kind
-
-
-def _estimators(value: str) -> tuple[str, ...]:
-    names = [v.strip() for v in value.split(",") if v.strip()]
-    if names == ["all"]:
-        return ESTIMATORS
-    bad = [n for n in names if n not in ESTIMATORS]
-    if bad or not names:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose uio, eso, ndo, smo, all (or a comma list)",
-                                 param_hint="'--estimator'")
-    return tuple(dict.fromkeys(names))
+from .options import parse_estimators
 
 
 @click.command(epilog="""\b
@@ -88,7 +78,7 @@ def replay_command(logs, estimator, output, force, position, voltage, truth, pos
                    a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, as_json,
                    workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
-    estimators = _estimators(estimator)
+    estimators = parse_estimators(estimator, ESTIMATORS)
     paths = expand_logs(logs)
     options = ReplayOptions(
         estimators=estimators, position=position, voltage=voltage, truth=truth,

@@ -15,6 +15,7 @@ from ..scenario import SCENARIOS, Scenario, scenario_by_name
 from ..simulation import ESTIMATORS
 from ..sweep import GridError, SweepSpec, output_kind, parameter_kind, parse_grid, sweep
 from ..toml_config import load_config
+from .options import parse_estimators
 
 #: The named grid options: (option, parameter, help).
 _GRID_OPTIONS = [
@@ -35,17 +36,6 @@ def _grid_options(func):
     for flag, name, text in reversed(_GRID_OPTIONS):
         func = click.option(flag, name, metavar="GRID", default=None, help=f"{text}.")(func)
     return func
-
-
-def _estimators(value: str) -> tuple[str, ...]:
-    names = [v.strip() for v in value.split(",") if v.strip()]
-    if names == ["all"]:
-        return ESTIMATORS
-    bad = [n for n in names if n not in ESTIMATORS]
-    if bad or not names:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose uio, eso, ndo, smo, all (or a comma list)",
-                                 param_hint="--estimator")
-    return tuple(dict.fromkeys(names))
 
 
 @click.command(epilog="""\b
@@ -108,7 +98,7 @@ installed (pip install "servo-uio[dask]"), else on a process pool; the results a
 def sweep_command(log, scenario_name, config_path, params, duration, tie, estimator, uio_form, truth, t_min,
                   output, plot_path, force, workers, scheduler, backend, as_json, quiet, **named):
     """Run a scenario, or replay a log, over a grid of parameters and score the estimators."""
-    estimators = _estimators(estimator)
+    estimators = parse_estimators(estimator, ESTIMATORS)
     texts: dict[str, tuple[str, str]] = {}
     for flag, name, _ in _GRID_OPTIONS:
         if named[name] is not None:
