@@ -16,7 +16,6 @@ import contextlib
 import errno
 import os
 import re
-import secrets
 from collections.abc import Iterator
 from typing import IO
 
@@ -24,28 +23,12 @@ import click
 
 from .errors import OutputExistsError, ServoCliError
 
+from .log.tempfiles import TEMP_SUFFIX, create_temp
+
 try:
     import fcntl
 except ImportError:  # pragma: no cover - Windows: no advisory locks, the PID test alone
     fcntl = None  # type: ignore[assignment]
-
-#: The suffix of every temporary output file.
-TEMP_SUFFIX = ".tmp"
-
-
-def temp_path(path: str | os.PathLike[str]) -> str:
-    """A fresh temporary name ``.NAME.PID.RANDOM.tmp`` next to ``path``."""
-    folder, base = os.path.split(os.path.abspath(os.fspath(path)))
-    return os.path.join(folder, f".{base}.{os.getpid()}.{secrets.token_hex(4)}{TEMP_SUFFIX}")
-
-
-def lock_temp(fd: int) -> None:
-    """Marks an open temporary file as in use (released when the process ends, however)."""
-    if fcntl is not None:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:  # a file system without locks: the PID test still protects it
-            pass
 
 
 def _pid_alive(pid: int) -> bool:
@@ -134,14 +117,7 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO]:
     """A file object on a temporary file next to ``path``, renamed over ``path`` when the
     ``with`` block ends normally (after ``fsync``) and removed if it raises."""
     final = os.fspath(path)
-    while True:
-        tmp = temp_path(final)
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-            break
-        except FileExistsError:  # pragma: no cover - 32 random bits collided
-            continue
-    lock_temp(fd)
+    fd, tmp = create_temp(final)
     fh = os.fdopen(fd, mode)
     try:
         yield fh

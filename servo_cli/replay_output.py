@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import ServoCliError
 from .log import LogWriter, MessageSchema, topics
-from .outputs import lock_temp, temp_path
+from .log.tempfiles import create_temp
 
 ESTIMATOR_INPUT = MessageSchema("servo_uio/msg/EstimatorInput", [("position", "float64"), ("voltage", "float64")])
 INPUT_TOPIC = "/replay/input"
@@ -61,14 +61,7 @@ class CsvEstimates:
     def __init__(self, path: str, estimators: Sequence[str]) -> None:
         self.path = path
         self.estimators = tuple(estimators)
-        while True:
-            self._tmp = temp_path(path)
-            try:
-                fd = os.open(self._tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-                break
-            except FileExistsError:  # pragma: no cover - 32 random bits collided
-                continue
-        lock_temp(fd)  # a later run does not take it for a stale file of a dead process
+        fd, self._tmp = create_temp(path)
         self._fh = os.fdopen(fd, "w", newline="\n", encoding="ascii")
         self._fh.write(",".join(("time", "log_time_ns") + self.estimators) + "\n")
         self._fmt = ",".join(["%.17g", "%d"] + ["%.17g"] * len(self.estimators))

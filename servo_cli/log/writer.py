@@ -18,7 +18,6 @@ added, so before any chunk that uses them, and again in the summary.
 from __future__ import annotations
 
 import os
-import secrets
 import struct
 import weakref
 import zlib
@@ -47,6 +46,7 @@ from .records import (
     encode_data_end,
     message_index_prefix,
 )
+from .tempfiles import create_temp
 from .schema import CDR_ENCAPSULATION_LE, MESSAGE_ENCODING, MessageSchema
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "LogWriter"]
@@ -227,18 +227,8 @@ class LogWriter:
         self._compression = compression
         self._chunk_size = int(chunk_size)
         self.path = os.fspath(path)
-        directory, base = os.path.split(os.path.abspath(self.path))
-        while True:
-            tmp = os.path.join(directory, f".{base}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-            try:
-                fd = os.open(
-                    tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666
-                )
-                break
-            except FileExistsError:  # pragma: no cover - 32 random bits collided
-                continue
+        fd, tmp = create_temp(self.path)
         self._tmp_path = tmp
-        _lock(fd)
         self._file = os.fdopen(fd, "wb", buffering=1 << 20)
         self._finalizer = weakref.finalize(self, _discard, self._file, tmp)
         self._closed = False
@@ -612,20 +602,6 @@ def _str_map(values: Mapping[str, str], what: str) -> dict[str, str]:
             raise TypeError(f"{what}: keys and values must be strings, got {k!r}: {v!r}")
         out[k] = v
     return out
-
-
-def _lock(fd: int) -> None:
-    """An exclusive advisory lock on the temporary file while it is written: a later run
-    that finds the file (this one killed) removes it only if nobody holds the lock
-    (``servo_cli.outputs.remove_stale_temps``); the kernel releases it when the process ends."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:  # a file system without locks
-        pass
 
 
 def _discard(file, tmp_path: str) -> None:
