@@ -16,3 +16,24 @@ def parse_estimators(value: str, allowed: Sequence[str]) -> tuple[str, ...]:
         raise click.BadParameter(f"{', '.join(bad) or repr(value)}: choose {', '.join(allowed)}, all (or a comma list)",
                                  param_hint="'--estimator'")
     return tuple(dict.fromkeys(names))
+
+
+def parallel_options(scope: str = ""):
+    """``--workers``, ``--scheduler`` and ``--backend`` (servo_cli.parallel); ``scope`` prefixes
+    their help, e.g. ``"Several logs: "``."""
+    from ..parallel import BACKENDS
+
+    def text(s: str) -> str:
+        s = scope + s
+        return s[:1].upper() + s[1:]
+
+    def decorate(func):
+        func = click.option("--backend", type=click.Choice(BACKENDS), default="auto", show_default=True,
+                            help=text("auto (Dask if installed, else processes), dask, processes or serial (in this process)."))(func)
+        func = click.option("--scheduler", metavar="ADDRESS", default=None,
+                            help=text("a running Dask scheduler, e.g. tcp://HOST:8786 (default: an embedded LocalCluster)."))(func)
+        func = click.option("--workers", type=click.IntRange(min=1), default=None,
+                            help=text("worker processes (default: the CPUs; ignored with --scheduler)."))(func)
+        return func
+
+    return decorate

@@ -8,11 +8,11 @@ import click
 from ..errors import ServoCliError
 from ..multi_replay import expand_logs, output_paths, replay_many
 from ..outputs import check_output
-from ..parallel import BACKENDS, ParallelOptions
+from ..parallel import ParallelOptions
 from ..progress import Progress
 from ..replay import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from ..replay_output import output_kind
-from .options import parse_estimators
+from .options import parallel_options, parse_estimators
 
 
 @click.command(epilog="""\b
@@ -67,12 +67,7 @@ installed (pip install "servo-uio[dask]"), else a process pool.""")
               help="A sample with |voltage| (after the gain) above this is bad, likewise.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
-@click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Several logs: worker processes (default: the CPUs; ignored with --scheduler).")
-@click.option("--scheduler", metavar="ADDRESS", default=None,
-              help="Several logs: a running Dask scheduler, e.g. tcp://HOST:8786 (default: an embedded LocalCluster).")
-@click.option("--backend", type=click.Choice(BACKENDS), default="auto", show_default=True,
-              help="Several logs: auto (Dask if installed, else processes), dask, processes or serial.")
+@parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, force, position, voltage, truth, position_scale, voltage_gain,
                    a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, as_json,

@@ -6,16 +6,15 @@ import math
 
 import click
 
-from ..errors import ServoCliError
 from ..outputs import check_output
-from ..parallel import BACKENDS, ParallelOptions
+from ..parallel import ParallelOptions
 from ..progress import Progress
 from ..replay import UIO_FORMS, ReplayOptions, ReplayParameters
 from ..scenario import SCENARIOS, Scenario, scenario_by_name
 from ..simulation import ESTIMATORS
 from ..sweep import GridError, SweepSpec, output_kind, parameter_kind, parse_grid, sweep
 from ..toml_config import load_config
-from .options import parse_estimators
+from .options import parallel_options, parse_estimators
 
 #: The named grid options: (option, parameter, help).
 _GRID_OPTIONS = [
@@ -87,12 +86,7 @@ installed (pip install "servo-uio[dask]"), else on a process pool; the results a
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Draw error, noise and lag against the first swept parameter (.png, .pdf, .svg).")
 @click.option("--force", is_flag=True, help="Overwrite existing output files.")
-@click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Worker processes (default: the CPUs; ignored with --scheduler).")
-@click.option("--scheduler", metavar="ADDRESS", default=None,
-              help="A running Dask scheduler, e.g. tcp://HOST:8786 (default: an embedded LocalCluster).")
-@click.option("--backend", type=click.Choice(BACKENDS), default="auto", show_default=True,
-              help="auto: Dask if installed, else processes; serial: in this process.")
+@parallel_options()
 @click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def sweep_command(log, scenario_name, config_path, params, duration, tie, estimator, uio_form, truth, t_min,
