@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -305,11 +305,7 @@ class _PairedBlocks:
 
     def __iter__(self):
         position, voltage, truth = self.position, self.voltage, self.truth
-        fields: dict[str, list[str]] = {}
-        for ref in (position, voltage) + ((truth,) if truth else ()):
-            fields.setdefault(ref.topic, [])
-            if ref.path not in fields[ref.topic]:
-                fields[ref.topic].append(ref.path)
+        fields = _paths(position, voltage, truth)
         for block in self.reader.iter_blocks(list(fields), fields):
             p = block[position.topic]
             if truth is not None:
@@ -676,10 +672,13 @@ def _check_options(options: ReplayOptions) -> None:
             raise ServoCliError(f"invalid {name} {value!r}: must be {allowed}")
 
 
-def _paths(position, voltage, truth):
+def _paths(position, voltage, truth) -> dict[str, list[str]]:
+    """Topic -> the field paths read on it (each once)."""
     paths: dict[str, list[str]] = {}
     for ref in (position, voltage) + ((truth,) if truth else ()):
-        paths.setdefault(ref.topic, []).append(ref.path)
+        wanted = paths.setdefault(ref.topic, [])
+        if ref.path not in wanted:
+            wanted.append(ref.path)
     return paths
 
 
@@ -717,7 +716,6 @@ def replay_arrays(
     sample, the UIO from the position by default), without a log.
     """
     params = dict(parameters.__dict__ if isinstance(parameters, ReplayParameters) else parameters)
-    params.setdefault("smo_k", params.get("k"))
     if params.get("smo_k") is None:
         params["smo_k"] = params.get("k")
     chain = _EstimatorChain(make_estimators(estimators, params, dt, uio_form), dt)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 import numpy as np
 

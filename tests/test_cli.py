@@ -1,9 +1,12 @@
 """The servo-cli commands through click's CliRunner (and one real subprocess)."""
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,25 +19,19 @@ from servo_cli.log import LogReader, topics
 from servo_cli.sim_log import read_simulation_log, scenario_from_json
 
 
-def invoke(args, **kw):
-    """Runs the CLI as `servo-cli` does (errors as one line, exit codes 0/1/2)."""
-    runner = CliRunner()
-    return runner.invoke(cli, args, standalone_mode=True, catch_exceptions=False, **kw) if False else _main(runner, args)
+@dataclass
+class Result:
+    exit_code: int
+    output: str
+    stderr: str
 
 
-def _main(runner, args):
-    class R:
-        pass
-
-    import io
-    import contextlib
-
+def invoke(args) -> Result:
+    """Runs the CLI in process as `servo-cli` does (errors as one line, exit codes 0/1/2)."""
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(args))
-    r = R()
-    r.exit_code, r.output, r.stderr = code, out.getvalue(), err.getvalue()
-    return r
+        code = main([str(a) for a in args])
+    return Result(code, out.getvalue(), err.getvalue())
 
 
 def test_python_m_servo_cli_help(tmp_path):

@@ -3,7 +3,6 @@ with the mapping options, outputs agree, the noise follows its prediction, error
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -11,7 +10,7 @@ import pytest
 import servo_cli as su
 from servo_cli.cli import main
 from servo_cli.replay import ReplayOptions, replay, replay_arrays
-from servo_cli.sim_log import read_simulation_log, simulate_to_log
+from servo_cli.sim_log import simulate_to_log
 
 DRIVE = su.SCENARIOS["drive-10khz"].replace(duration=0.5)
 
