@@ -36,6 +36,28 @@ def test_velocity_form_reproduces_the_online_estimates(drive_log):
         assert r.metrics[name]["rms"] == pytest.approx(m[name]["rms"], rel=1e-9)
 
 
+def test_truth_none_skips_the_scoring_and_its_topic(drive_log, monkeypatch):
+    """``--truth none``: the same estimates, no metrics, and the truth topic never read."""
+    path, _ = drive_log
+    scored = replay(path, keep=True)
+    assert scored.truth is not None and scored.metrics is not None
+    from servo_cli.log import LogReader
+
+    read: list = []
+    original = LogReader.iter_blocks
+
+    def spy(self, topics, fields=None):
+        read.append(sorted(topics))
+        return original(self, topics, fields)
+
+    monkeypatch.setattr(LogReader, "iter_blocks", spy)
+    plain = replay(path, ReplayOptions(truth="none"), keep=True)
+    assert plain.metrics is None and plain.truth is None and "metrics" not in plain.as_dict()
+    assert read and all(scored.truth.split(":")[0] not in topics for topics in read)
+    for name in su.ESTIMATORS:
+        assert np.array_equal(plain.signals[name], scored.signals[name])
+
+
 def test_position_form_tracks_f_over_two_filter_lags(drive_log):
     """F_hat = F/(ks+1)^2: away from the friction jumps its error stays within 2k sup|F'|."""
     path, online = drive_log

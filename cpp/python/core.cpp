@@ -12,6 +12,8 @@
 #include <servo_uio/servo_uio.hpp>
 #include <servo_uio/identification_filters.hpp>
 
+#include "log_decode.hpp"
+
 #include <vector>
 
 namespace py = pybind11;
@@ -188,6 +190,7 @@ using LoopParams = ClosedLoop<double>::Params;
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "servo_uio C++ core (double precision): plant, estimators, controller, closed loop.";
+  servo_cli_core::register_log_decode(m);  // the log reader's Message decoding (log_decode.cpp)
 #ifdef VERSION_INFO
   m.attr("__version__") = VERSION_INFO;
 #else

@@ -54,7 +54,8 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--voltage", "voltage", metavar="TOPIC:FIELD", default=None,
               help="Voltage signal, e.g. /motor/voltage:data (default: from the log's metadata).")
 @click.option("--truth", "truth", metavar="TOPIC:FIELD", default=None,
-              help="True F, to score the estimates (default: the log's truth topic, if any).")
+              help="True F, to score the estimates (default: the log's truth topic, if any; "
+                   "'none': no scoring, the truth topic is not read).")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit (e.g. per encoder count).")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input is G times the logged voltage.")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,

@@ -105,6 +105,31 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+#: Environment variable: the cores one task (one replay, one identify) may use. Local pools set
+#: it in their workers (the machine's cores / the workers); readers start their read-ahead
+#: thread only with two or more (:func:`task_cores`). Unset: all of this process's CPUs.
+TASK_CORES_ENV = "SERVO_UIO_TASK_CORES"
+
+
+def task_cores() -> int:
+    """The cores a task of this process may use: ``$SERVO_UIO_TASK_CORES`` when set (a local pool
+    sets it in its workers), else :func:`default_workers`."""
+    value = os.environ.get(TASK_CORES_ENV, "")
+    try:
+        return max(1, int(value)) if value.strip() else default_workers()
+    except ValueError:
+        return default_workers()
+
+
+def _set_task_cores(cores: int) -> None:
+    """Run in each local worker: its share of the machine's cores (:data:`TASK_CORES_ENV`)."""
+    os.environ[TASK_CORES_ENV] = str(cores)
+
+
+def _local_share(workers: int) -> int:
+    return max(1, default_workers() // max(1, workers))
+
+
 def resolve_backend(options: ParallelOptions) -> str:
     """The backend that will run: ``dask``, ``processes`` or ``serial`` (errors for bad choices)."""
     if options.backend not in BACKENDS:
@@ -172,7 +197,8 @@ def _mp_context():
 def _run_processes(fn, tasks, workers, on_done):
     t0 = time.perf_counter()
     results: list[Any] = [None] * len(tasks)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context()) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_set_task_cores,
+                             initargs=(_local_share(workers),)) as pool:
         # the workers start on the first submission: time start-up (with the task's module
         # imported) apart from the work
         list(pool.map(_warm, [fn.__module__] * workers))
@@ -222,6 +248,7 @@ def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
                                        dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                        silence_logs=logging.ERROR)
             client = Client(cluster, set_as_default=False)
+            client.run(_set_task_cores, _local_share(workers))
             where = "LocalCluster"
         else:
             try:

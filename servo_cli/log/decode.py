@@ -3,8 +3,8 @@
 A :class:`PayloadDecoder` turns the payloads of many messages of one channel (given as offsets
 and lengths into a chunk's uncompressed bytes) into one array per field. The reader picks a
 decoder per channel with :func:`decoder_for`, trying each factory in turn; the built-in
-:class:`FixedLayoutCdrDecoder` handles flat CDR messages of primitive fields through a numpy
-view. A general decoder (strings, sequences, nested types) can be added as another factory
+:class:`FixedLayoutCdrDecoder` handles flat CDR messages of primitive fields in one C++ pass
+(``_core.decode_fixed_layout``). A general decoder (strings, sequences, nested types) can be added as another factory
 without touching the reader.
 """
 
@@ -15,6 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
+from servo_cli import _core
 from servo_cli.log.channel import ChannelInfo
 from servo_cli.log.errors import UnsupportedChannelError
 from servo_cli.log.gather import gather
@@ -57,7 +58,8 @@ DecoderFactory = Callable[[ChannelInfo], "PayloadDecoder | None"]
 
 
 class FixedLayoutCdrDecoder:
-    """Decoder of flat CDR (XCDR1) messages of primitive fields, via one strided numpy view.
+    """Decoder of flat CDR (XCDR1) messages of primitive fields, in one C++ pass per chunk
+    (``_core.decode_fixed_layout``: the payload checks and a copy of each wanted field).
 
     Accepts the little-endian (``00 01``) and big-endian (``00 00``) plain CDR encapsulations,
     and up to :data:`MAX_TRAILING_PADDING` bytes after the body.
@@ -66,19 +68,9 @@ class FixedLayoutCdrDecoder:
     def __init__(self, schema: MessageSchema) -> None:
         self.schema = schema
         body = schema.dtype
-        names = ["_rep_hi", "_rep_lo", *body.names]
-        offsets = [0, 1, *(4 + body.fields[n][1] for n in body.names)]
-        size = 4 + body.itemsize
-
-        def layout(order: str) -> np.dtype:
-            formats = ["u1", "u1", *(body.fields[n][0].newbyteorder(order) for n in body.names)]
-            return np.dtype(
-                {"names": names, "formats": formats, "offsets": offsets, "itemsize": size}
-            )
-
-        self._le = layout("<")
-        self._be = layout(">")
+        size = 4 + body.itemsize  # the encapsulation header, then the body
         self._native = {n: body.fields[n][0].newbyteorder("=") for n in body.names}
+        self._body_offset = {n: body.fields[n][1] for n in body.names}
         self.payload_size = size
 
     @property
@@ -91,28 +83,27 @@ class FixedLayoutCdrDecoder:
     ) -> dict[str, np.ndarray]:
         """Arrays (owning their memory) of ``fields`` for the payloads at ``offsets`` (with
         ``lengths``) in ``data``; ``RecordError`` when a payload's size does not fit the layout."""
-        if lengths.size:
+        n = offsets.shape[0]
+        out = {f: np.empty(n, self._native[f]) for f in fields}
+        status, at = _core.decode_fixed_layout(
+            data, np.asarray(offsets, np.int64), np.asarray(lengths, np.int64), self.payload_size,
+            MAX_TRAILING_PADDING, [(self._body_offset[f], out[f]) for f in fields],
+        )
+        if status == 1:
             short, long = int(lengths.min()), int(lengths.max())
-            if short < self.payload_size or long > self.payload_size + MAX_TRAILING_PADDING:
-                raise RecordError(
-                    f"message payloads of {short}..{long} bytes do not match the "
-                    f"{self.payload_size}-byte CDR layout of {self.schema.name}"
-                )
-        view = gather(data, offsets, self._le)
-        hi, lo = view["_rep_hi"], view["_rep_lo"]
-        bad = (hi != 0) | (lo > 1)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
             raise RecordError(
-                f"message payload has CDR encapsulation 0x{hi[i]:02x}{lo[i]:02x}; only plain "
+                f"message payloads of {short}..{long} bytes do not match the "
+                f"{self.payload_size}-byte CDR layout of {self.schema.name}"
+            )
+        if status == 2:
+            hi, lo = data[int(offsets[at])], data[int(offsets[at]) + 1]
+            raise RecordError(
+                f"message payload has CDR encapsulation 0x{hi:02x}{lo:02x}; only plain "
                 "CDR (0x0000 big-endian, 0x0001 little-endian) is supported"
             )
-        out = {f: view[f].astype(self._native[f]) for f in fields}
-        big = lo == 0
-        if big.any():
-            swapped = gather(data, offsets[big], self._be)
-            for f in fields:
-                out[f][big] = swapped[f]
+        if status:
+            o = int(offsets[at])
+            raise RecordError(f"a {int(lengths[at])}-byte item at offset {o} runs past the {data.shape[0]}-byte buffer")
         return out
 
 

@@ -157,22 +157,33 @@ class McapFile:
 
     def load(self, segment: Segment) -> bytes:
         """The uncompressed records of a segment, checked."""
+        records, crc = self.load_unchecked(segment)
+        self.check_crc(segment, records, crc)
+        return records
+
+    def load_unchecked(self, segment: Segment) -> tuple[bytes, int]:
+        """The uncompressed records of a segment and the CRC to check them against with
+        :meth:`check_crc` (0: none): :meth:`load` in two steps, so that a prefetch thread can
+        decompress while the consumer checks."""
         raw = self.read_at(
             segment.offset, segment.length, "Chunk record" if segment.is_chunk else "records"
         )
         if not segment.is_chunk:
-            return raw
+            return raw, 0
         head = self._chunk_head(segment, raw)
         body = memoryview(raw)[head.header_size : head.header_size + head.compressed_size]
         records = self._decompress(segment, head, body)
-        if self.validate_crc and head.uncompressed_crc:
-            crc = zlib.crc32(records)
-            if crc != head.uncompressed_crc:
+        return records, head.uncompressed_crc if self.validate_crc else 0
+
+    def check_crc(self, segment: Segment, records: bytes, crc: int) -> None:
+        """Raises when ``crc`` (a Chunk's ``uncompressed_crc``, 0 = not stored) does not match."""
+        if crc:
+            computed = zlib.crc32(records)
+            if computed != crc:
                 raise self.fail(
                     f"Chunk at offset {segment.offset}: CRC mismatch "
-                    f"(stored 0x{head.uncompressed_crc:08x}, computed 0x{crc:08x})"
+                    f"(stored 0x{crc:08x}, computed 0x{computed:08x})"
                 )
-        return records
 
     def _chunk_head(self, segment: Segment, raw: bytes) -> ChunkHeader:
         op, length = RECORD_PREFIX.unpack_from(raw) if len(raw) >= RECORD_PREFIX.size else (0, -1)

@@ -14,12 +14,15 @@ non-decreasing log-time order (ties in file order), as one stream for all the to
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from servo_cli import _core
+from servo_cli.common.parallel import task_cores
 from servo_cli.log.channel import ChannelInfo
 from servo_cli.log.damage import LogDamage, report_damage
 from servo_cli.log.decode import DecoderFactory, PayloadDecoder, RawPayloadDecoder, decoder_for
@@ -89,8 +92,10 @@ class LogReader:
         Extra payload decoders tried, in order, for channels the built-in fixed-layout CDR
         decoder cannot handle (see :mod:`servo_cli.log.decode`).
     prefetch : bool, optional
-        Read and decompress the next chunk in a background thread while the current one is
-        decoded (default True; at most two chunks are in memory).
+        Read and decompress the next chunks in a background thread while the current one is
+        decoded (at most ``LOAD_AHEAD + 1`` chunks in memory). Default: when this process's task
+        may use two cores or more (:func:`servo_cli.common.parallel.task_cores`: a local pool of
+        as many workers as cores runs each reader in one thread).
 
     Raises
     ------
@@ -112,11 +117,11 @@ class LogReader:
         *,
         validate_crc: bool = True,
         decoder_factories: Sequence[DecoderFactory] = (),
-        prefetch: bool = True,
+        prefetch: bool | None = None,
     ) -> None:
         self.path = os.fspath(path)
         self.validate_crc = validate_crc
-        self.prefetch = prefetch
+        self.prefetch = task_cores() > 1 if prefetch is None else prefetch
         self._factories = tuple(decoder_factories)
         self._files: list[McapFile] = []
         try:
@@ -542,22 +547,27 @@ class LogReader:
                 yield out
 
     def _loaded(self, segments: list[Segment]) -> Iterator[tuple[Segment, bytes]]:
-        """(segment, its records), the next batch read and decompressed in a thread meanwhile."""
+        """(segment, its records), in order; with ``prefetch``, the next batches are read and
+        decompressed by :data:`LOAD_THREADS` threads meanwhile (zstd releases the GIL), at most
+        :data:`LOAD_AHEAD` batches ahead, and each chunk's CRC is checked here, by the consumer
+        (which would otherwise wait for the loader: BENCHMARKS.md, issue 15)."""
         batches = _batches(segments)
         if not self.prefetch or len(batches) < 2:
             for segment in segments:
                 yield segment, self._files[segment.part].load(segment)
             return
-        with ThreadPoolExecutor(1, thread_name_prefix="servo-log-read") as pool:
-            upcoming = pool.submit(self._load_batch, batches[0])
+        with ThreadPoolExecutor(LOAD_THREADS, thread_name_prefix="servo-log-read") as pool:
+            pending = deque(pool.submit(self._load_batch, b) for b in batches[:LOAD_AHEAD])
             for i, batch in enumerate(batches):
-                loaded = upcoming.result()
-                if i + 1 < len(batches):
-                    upcoming = pool.submit(self._load_batch, batches[i + 1])
-                yield from zip(batch, loaded)
+                loaded = pending.popleft().result()
+                if i + LOAD_AHEAD < len(batches):
+                    pending.append(pool.submit(self._load_batch, batches[i + LOAD_AHEAD]))
+                for segment, (records, crc) in zip(batch, loaded):
+                    self._files[segment.part].check_crc(segment, records, crc)
+                    yield segment, records
 
-    def _load_batch(self, batch: list[Segment]) -> list[bytes]:
-        return [self._files[s.part].load(s) for s in batch]
+    def _load_batch(self, batch: list[Segment]) -> list[tuple[bytes, int]]:
+        return [self._files[s.part].load_unchecked(s) for s in batch]
 
     def _decode_segment(
         self, segment: Segment, records: bytes, plan: dict[str, _Read]
@@ -587,6 +597,12 @@ class LogReader:
 
 # ---------------------------------------------------------------------- per-segment helpers
 
+#: Threads reading and decompressing ahead. One: a replay's decoding and estimators then run
+#: on the other core; a second loader measured slower on 2 cores (BENCHMARKS.md, issue 15).
+LOAD_THREADS = 1
+#: Batches in flight (each about a chunk: 2 MiB decompressed for this package's logs); two
+#: absorb a slow chunk on either side.
+LOAD_AHEAD = 2
 _BATCH_BYTES = 1 << 20  # small segments (e.g. one message per chunk) are prefetched in batches
 
 
@@ -677,31 +693,34 @@ def _decode_channel(
     offsets, index_times = located
     if not offsets.size:
         return None
+    n = offsets.shape[0]
+    times, payloads, lengths = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+    status, at = _core.message_heads(data, np.asarray(offsets, np.int64), cid, index_times, times, payloads, lengths)
+    if status:
+        raise f.fail(f"{where}: {_head_error(status, data, offsets, at, cid)}")
     try:
-        head = gather(data, offsets, _MESSAGE_HEAD)
-    except RecordError as err:
-        raise f.fail(f"{where}: {err}") from None
-    if np.any(head["op"] != Opcode.MESSAGE) or np.any(head["channel"] != cid):
-        raise f.fail(
-            f"{where}: message index points at a record that is not a Message on channel {cid}"
-        )
-    lengths = head["len"]
-    if int(lengths.min()) < 22 or np.any(lengths > (data.shape[0] - offsets - 9).astype(np.uint64)):
-        raise f.fail(f"{where}: a Message record has a bad length")
-    times = head["log_time"]
-    if int(times.max()) > np.iinfo(np.int64).max:
-        raise f.fail(f"{where}: log_time beyond 2**63 ns")
-    if index_times is not None and not np.array_equal(index_times, times):
-        raise f.fail(f"{where}: MessageIndex times differ from the messages' log_time")
-    try:
-        columns = read.decoder.decode(data, offsets + 31, lengths.astype(np.int64) - 22, read.names)
+        columns = read.decoder.decode(data, payloads, lengths, read.names)
     except RecordError as err:
         raise f.fail(f"{where}: {err}") from None
     except LogFormatError:
         raise
     except ValueError as err:  # a general decoder's message or field-path error
         raise _in_context(f.path, err, segment_where if repr(topic) in str(err) else where) from None
-    return {TIME_KEY: times.astype(np.int64), **columns}, offsets
+    return {TIME_KEY: times, **columns}, offsets
+
+
+def _head_error(status: int, data: np.ndarray, offsets: np.ndarray, at: int, cid: int) -> str:
+    """The words for a :func:`_core.message_heads` status (the first bad message ``at``)."""
+    if status == 1:
+        o = int(offsets[at])
+        return (f"a {_MESSAGE_HEAD.itemsize}-byte item at offset {o} runs past the {data.shape[0]}-byte buffer")
+    if status == 2:
+        return f"message index points at a record that is not a Message on channel {cid}"
+    if status == 3:
+        return "a Message record has a bad length"
+    if status == 4:
+        return "log_time beyond 2**63 ns"
+    return "MessageIndex times differ from the messages' log_time"
 
 
 def _combine(

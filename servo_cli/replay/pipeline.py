@@ -580,42 +580,37 @@ class _Run:
     def process(self, t, raw_x, raw_u, tr):
         if self.t0 is None:
             self.t0 = int(t[0])
-        # timestamps that do not advance: dropped
-        prev = np.iinfo(np.int64).min if self.last_t is None else self.last_t
-        late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
-        if late.any():
-            self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
-            keep = ~late
-            t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
-            tr = None if tr is None else tr[keep]
-            if not len(t):
-                return None
+        # timestamps that do not advance: dropped (checked in full only when some step is <= 0)
+        steps = np.diff(t)
+        if (self.last_t is not None and int(t[0]) <= self.last_t) or (len(steps) and int(steps.min()) <= 0):
+            prev = np.iinfo(np.int64).min if self.last_t is None else self.last_t
+            late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
+            if late.any():
+                self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
+                keep = ~late
+                t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
+                tr = None if tr is None else tr[keep]
+                if not len(t):
+                    return None
+                steps = np.diff(t)
         x = raw_x * self.scale
         u = raw_u * self.gain
-        with np.errstate(invalid="ignore", over="ignore"):
-            finite = np.isfinite(x) & np.isfinite(u)
-            good = finite & (np.abs(x) <= self.options.max_position) & (np.abs(u) <= self.options.max_voltage)
-        if not good.all():
-            self._spans(~finite, t, "non-finite position or voltage", self.samples)
-            self._spans(finite & ~good, t, "position or voltage beyond the limits", self.samples)
+        good = self._good(t, x, u)
         # intervals, including the one from the previous block's last sample
-        d = np.diff(t, prepend=t[0] if self.last_t is None else self.last_t)
-        if self.last_t is None:
-            d[0] = int(round(self.dt_ns))
-        ratio = d / self.dt_ns
-        self.irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
-        cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
-        self.gaps += [Gap((int(t[c]) - self.t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
-        intervals = self._intervals(d, ratio, good, cuts)
+        d = np.empty(len(t), np.int64)
+        d[0] = int(round(self.dt_ns)) if self.last_t is None else int(t[0]) - self.last_t
+        d[1:] = steps
+        cuts, intervals = self._timing(t, d, good)
         self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(t)
-        outputs = {name: np.empty(len(t)) for name in self.chain.estimators}
-        if good.all() and not self.in_bad and not len(cuts):
+        if good is None and not self.in_bad and not len(cuts):
             outputs = self.chain.run(x, u, intervals)  # the common case: one clean run
         else:
+            good = np.ones(len(t), bool) if good is None else good
+            outputs = {name: np.empty(len(t)) for name in self.chain.estimators}
             self._segments(x, u, good, set(int(c) for c in cuts), outputs, intervals)
         for name, f in outputs.items():
             self.held[name] = float(f[-1])
-        self.in_bad = not bool(good[-1])
+        self.in_bad = good is not None and not bool(good[-1])
         self.samples += len(t)
         self.last_t = int(t[-1])
         time = (t - self.t0) * 1e-9
@@ -625,6 +620,33 @@ class _Run:
             self.metrics.add(time, tr, outputs)
             blk["truth"] = tr
         return blk
+
+    def _good(self, t, x, u) -> np.ndarray | None:
+        """None when every sample is usable (the common case: two maxima decide it; a NaN
+        makes a maximum NaN and fails the test), else the mask, with the bad spans reported."""
+        opts = self.options
+        if float(np.abs(x).max()) <= opts.max_position and float(np.abs(u).max()) <= opts.max_voltage:
+            return None
+        with np.errstate(invalid="ignore", over="ignore"):
+            finite = np.isfinite(x) & np.isfinite(u)
+            good = finite & (np.abs(x) <= opts.max_position) & (np.abs(u) <= opts.max_voltage)
+        self._spans(~finite, t, "non-finite position or voltage", self.samples)
+        self._spans(finite & ~good, t, "position or voltage beyond the limits", self.samples)
+        return good
+
+    def _timing(self, t, d, good) -> tuple[np.ndarray, np.ndarray | None]:
+        """The gaps (indices of the samples after one, recorded) and the intervals of
+        :meth:`_intervals`; counts the irregular intervals. When the shortest and the longest
+        interval are both within REGULAR_TOLERANCE of dt (the ratio is monotonic in d), so
+        is every one: no gap, nothing irregular, the fixed-dt path."""
+        lo, hi = int(d.min()) / self.dt_ns, int(d.max()) / self.dt_ns
+        if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE and not self.per_interval:
+            return np.empty(0, np.int64), None
+        ratio = d / self.dt_ns
+        self.irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
+        cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
+        self.gaps += [Gap((int(t[c]) - self.t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
+        return cuts, self._intervals(d, ratio, np.ones(len(t), bool) if good is None else good, cuts)
 
     def _intervals(self, d, ratio, good, cuts) -> np.ndarray | None:
         """None (the fixed-dt path) when every interval that steps an estimator is regular;

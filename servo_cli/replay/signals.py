@@ -35,6 +35,9 @@ class SignalRef:
     def __str__(self) -> str:
         return f"{self.topic}:{self.path}"
 
+#: ``--truth none``: do not score (the log's truth topic is not read).
+NO_TRUTH = "none"
+
 
 def meta_float(meta: dict[str, str], key: str, path: str) -> float | None:
     if key not in meta:
@@ -59,6 +62,8 @@ def resolve_signals(reader: LogReader, options, meta: dict) -> tuple[SignalRef, 
     position = SignalRef.parse(pos_text, "--position")
     voltage = SignalRef.parse(volt_text, "--voltage")
     truth_text = options.truth or (meta.get("truth_topic") if meta and not options.position else None)
+    if truth_text == NO_TRUTH:  # --truth none: not scored, the truth topic is not read
+        truth_text = None
     truth = SignalRef.parse(truth_text, "--truth") if truth_text else None
     refs = ((position, "--position"), (voltage, "--voltage")) + (((truth, "--truth"),) if truth else ())
     for ref, opt in refs:
