@@ -76,6 +76,38 @@ def test_a_failing_task_raises_its_error(backend):
         run_tasks(fail_on_three, list(range(6)), ParallelOptions(workers=2, backend=backend))
 
 
+def cores_and_prefetch(_):
+    return parallel.task_cores()
+
+
+@pytest.mark.parametrize("backend", ["processes"] + (["dask"] if HAVE_DASK else []))
+def test_local_workers_get_their_share_of_the_cores(backend, monkeypatch):
+    """A local pool tells each worker its share of the machine (cores // workers): with as many
+    workers as cores, one each, and readers in them run without a read-ahead thread."""
+    monkeypatch.delenv(parallel.TASK_CORES_ENV, raising=False)
+    monkeypatch.setattr(parallel, "default_workers", lambda: 4)  # the parent's view; forked workers keep it
+    results, _ = run_tasks(cores_and_prefetch, list(range(4)), ParallelOptions(workers=2, backend=backend))
+    assert results == [2, 2, 2, 2]  # set in each worker by the pool (spawned ones included)
+
+
+def test_task_cores_and_the_readers_default(monkeypatch, tmp_path):
+    from servo_cli.log import LogReader
+
+    path = tmp_path / "a.mcap"
+    simulate_to_log(su.SCENARIOS["drive-10khz"].replace(duration=0.01), path)
+    monkeypatch.setenv(parallel.TASK_CORES_ENV, "1")
+    assert parallel.task_cores() == 1
+    with LogReader(path) as r:
+        assert r.prefetch is False
+    monkeypatch.setenv(parallel.TASK_CORES_ENV, "3")
+    assert parallel.task_cores() == 3
+    with LogReader(path) as r, LogReader(path, prefetch=False) as q:
+        assert r.prefetch is True and q.prefetch is False
+    for junk in ("", "x", "0"):
+        monkeypatch.setenv(parallel.TASK_CORES_ENV, junk)
+        assert parallel.task_cores() == (1 if junk == "0" else parallel.default_workers())
+
+
 def test_backend_choice_and_bad_options(monkeypatch):
     assert parallel.resolve_backend(ParallelOptions()) == ("dask" if HAVE_DASK else "processes")
     with pytest.raises(ServoCliError, match="workers"):

@@ -260,7 +260,12 @@ class _PairedBlocks:
 
     def _truth_at(self, t: np.ndarray) -> np.ndarray:
         """Truth samples at exactly the times t (NaN where none), from what has been read."""
-        out = np.full(len(t), np.nan)
+        n = len(t)
+        if n and len(self._truth_t) >= n and int(self._truth_t[0]) == int(t[0]) and np.array_equal(self._truth_t[:n], t):
+            out = self._truth_v[:n].copy()  # the usual case: the truth logged at the same times
+            self._truth_t, self._truth_v = self._truth_t[n:], self._truth_v[n:]
+            return out
+        out = np.full(n, np.nan)
         if len(self._truth_t):
             idx = np.clip(np.searchsorted(self._truth_t, t), 0, len(self._truth_t) - 1)
             hit = self._truth_t[idx] == t
@@ -332,11 +337,12 @@ class _Metrics:
 
     def add(self, time, truth, estimates):
         w = (time >= self.t_min) & np.isfinite(truth)
-        if not w.any():
+        whole = bool(w.all())
+        if not whole and not w.any():
             return
-        self.n += int(w.sum())
+        self.n += len(w) if whole else int(w.sum())
         for name, f in estimates.items():
-            e = truth[w] - f[w]
+            e = truth - f if whole else truth[w] - f[w]
             self.sq[name] += sum_of_squares(e)
             self.mx[name] = max(self.mx[name], float(np.max(np.abs(e))))
 

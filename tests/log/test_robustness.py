@@ -101,6 +101,25 @@ def test_crc_catches_a_flipped_byte_in_a_chunk(tmp_path):
     assert np.array_equal(out["/drive"]["position"][1:], log.data["/drive"]["position"][1:])
 
 
+@pytest.mark.parametrize("prefetch", [False, True])
+def test_crc_of_a_later_chunk_with_and_without_read_ahead(tmp_path, prefetch):
+    """The CRC is checked by the consumer when chunks are read ahead: a flipped byte in the
+    sixth of many chunks still stops the read there, with the same error."""
+    log = write_log(tmp_path / "later.mcap", 20_000, compression="", chunk_size=64 * 1024)
+    offsets = _chunk_offsets(log.path)
+    assert len(offsets) > 8
+    data = bytearray(log.path.read_bytes())
+    records = offsets[5] + 9 + 28 + 4 + 8
+    data[records + 35 + 8] ^= 0x01
+    log.path.write_bytes(bytes(data))
+    seen = 0
+    with LogReader(log.path, prefetch=prefetch) as reader:
+        with pytest.raises(LogFormatError, match=f"Chunk at offset {offsets[5]}: CRC mismatch"):
+            for block in reader.iter_blocks(list(SMALL_TOPICS)):
+                seen += sum(len(b["log_time"]) for b in block.values())
+    assert 0 < seen < len(log.times) * len(SMALL_TOPICS)
+
+
 def test_damaged_zstd_chunk_is_a_format_error(tmp_path):
     log = write_log(tmp_path / "z.mcap", 2_000)
     data = bytearray(log.path.read_bytes())
