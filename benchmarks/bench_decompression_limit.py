@@ -43,7 +43,7 @@ def bare_read(path: str, topics: list[str]) -> tuple[float, int, int]:
 
     with LogReader(path, prefetch=False) as reader:
         f = reader._files[0]
-        wanted = {reader.channel(t).channel_id for t in topics}
+        wanted = {reader.channel(t).id for t in topics}
         segments = [s for s in f.segments if wanted & set(s.message_index_offsets)]
         t0 = time.perf_counter()
         size = sum(len(f.load(s)) for s in segments)
@@ -60,9 +60,9 @@ def iter_blocks(path: str, topics: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def timed(cmd: list[str]) -> float:
+def timed(cmd: list[str], env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    run(cmd)
+    run(cmd, env=None if env is None else {**os.environ, **env})
     return time.perf_counter() - t0
 
 
@@ -134,12 +134,18 @@ def main() -> None:
             for w in (1, 2):
                 cmd = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", str(w), "--backend", backend]
                 fns[(backend, w)] = (lambda c=cmd: timed(c))
+        one_core = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", "1", "--backend", "processes"]
+        fns[("processes-1core", 1)] = lambda: timed(one_core, {"SERVO_UIO_TASK_CORES": "1"})
         t = interleaved(fns, args.repeat)
         print("\n| 8 logs of 5 min (24M samples), one command | 1 worker [s] | 2 workers [s] | speed-up |\n"
               "| --- | ---: | ---: | ---: |")
         for backend in ("processes", "dask"):
             one, two = t[(backend, 1)], t[(backend, 2)]
-            print(f"| `--backend {backend}` | {one:.2f} | {two:.2f} | {one / two:.2f}x |")
+            print(f"| `--backend {backend}` (1 worker: its read-ahead thread on the second core) | {one:.2f} | "
+                  f"{two:.2f} | {one / two:.2f}x |")
+        one = t[("processes-1core", 1)]
+        print(f"| `--backend processes`, 1 worker on one core (`SERVO_UIO_TASK_CORES=1`) | {one:.2f} | "
+              f"{t[('processes', 2)]:.2f} | {one / t[('processes', 2)]:.2f}x |")
 
     # 4. memory
     minute = log("m1", 60)
