@@ -70,6 +70,7 @@ if(SERVO_UIO_BUILD_PYTHON)
   find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core cpp/python/core.cpp)
+  target_sources(_core PRIVATE cpp/python/identify_kernels.cpp)  # identification kernels
   target_link_libraries(_core PRIVATE servo_uio::core)
   target_compile_definitions(_core PRIVATE VERSION_INFO="${PROJECT_VERSION}")
   install(TARGETS _core DESTINATION servo_cli)

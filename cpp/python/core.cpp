@@ -16,6 +16,10 @@
 
 namespace py = pybind11;
 using namespace servo_uio;
+
+// --- identification kernels (cpp/python/identify_kernels.cpp) ---------------------------------
+void bind_identify_kernels(py::module_& m);
+// ------------------------------------------------------------------------------------------------
 using Scalar = double;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
@@ -462,4 +466,8 @@ Requires dt <= k.)pbdoc")
             return py::make_tuple(h, d1, d2);
           },
           py::arg("x"), "Filters x (N,) or (N, columns); returns (H x, s H x, s^2 H x).");
+
+  // --- identification kernels (cpp/python/identify_kernels.cpp) -------------------------------
+  bind_identify_kernels(m);
+  // ----------------------------------------------------------------------------------------------
 }

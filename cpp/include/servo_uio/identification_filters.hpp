@@ -90,6 +90,11 @@ class DoublePoleChain {
     return ((previous_ - y_[0]) - (y_[0] - y_[1])) / (params_.k * params_.k);
   }
   const Params& params() const noexcept { return params_; }
+  /// The discrete transition phi (2x2) and the input gains of the previous and the current
+  /// sample (zero hold: previous = 0), for batch kernels that run many chains at once.
+  Scalar transition(int i, int j) const noexcept { return phi_[i][j]; }
+  Scalar previous_gain(int i) const noexcept { return previous_gain_[i]; }
+  Scalar current_gain(int i) const noexcept { return current_gain_[i]; }
 
  private:
   Params params_{};
