@@ -61,7 +61,8 @@ def omega_grid(sig, dt: float, k: float, omega_range=None) -> np.ndarray:
 
 
 class _Scan:
-    """RSS of the model plus ripple at any omega, with the base columns' sums computed once."""
+    """RSS of the model plus ripple at any omega, with the base columns' sums computed once;
+    the ripple columns' sums for a whole grid of omegas in one pass in C++ (``_core.ripple_scan``)."""
 
     def __init__(self, model: FrictionModel, sig, k, dt, block, sums_fn) -> None:
         self.sig, self.k, self.dt = sig, k, dt
@@ -75,54 +76,71 @@ class _Scan:
         self.yty = float(self.y @ self.y)
         theta = np.linalg.lstsq(self.X0, self.y, rcond=None)[0]
         self.rss0 = float(np.sum((self.y - self.X0 @ theta) ** 2))
+        self._X = np.ascontiguousarray(X, dtype=np.float64)
+        self._uf = np.ascontiguousarray(sig.uf, dtype=np.float64)
+        self._used = np.ascontiguousarray(m, dtype=np.uint8)
+        self._starts = np.asarray(sig.starts, dtype=np.int64)
+
+    def sums(self, omega0: float, step: float, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``X0^T R`` (count, p, 2), ``R^T R`` (count, 2, 2) and ``R^T y`` (count, 2) of the ripple
+        columns ``R = H[interval means of (sin, cos)(omega x)]`` for ``omega0 + j step``."""
+        xr, rr, ry = _core.ripple_scan(self.sig.position, self._starts, self._used, self._X, self._uf,
+                                       self.k, self.dt, float(omega0), float(step), int(count))
+        RR = np.stack([rr[:, [0, 1]], rr[:, [1, 2]]], axis=1)
+        return xr, RR, ry
+
+    def _columns(self, omega: float) -> np.ndarray:
+        """``H`` of the interval means of sin(omega x), cos(omega x), x linear between samples,
+        in closed form (the same columns the model's quadrature gives, to (omega dx)^6), from the
+        scan's kernel at one frequency (``_core.ripple_columns``)."""
+        return _core.ripple_columns(self.sig.position, np.asarray(self.sig.starts, dtype=np.int64), self.k, self.dt,
+                                    float(omega))
+
+    def _solve_sums(self, C: np.ndarray, RR: np.ndarray, Ry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """RSS and ripple coefficients of the refits for stacks of ripple sums (``C`` (M, p, r),
+        ``RR`` (M, r, r), ``Ry`` (M, r)): the minimum-norm least squares of the normal equations
+        with their columns scaled to unit diagonal (as ``lstsq``, batched through ``pinv``)."""
+        M, p, r = C.shape
+        A = np.empty((M, p + r, p + r))
+        A[:, :p, :p] = self.A0
+        A[:, :p, p:] = C
+        A[:, p:, :p] = np.swapaxes(C, 1, 2)
+        A[:, p:, p:] = RR
+        b = np.concatenate([np.broadcast_to(self.b0, (M, p)), Ry], axis=1)
+        scale = np.sqrt(np.einsum("mii->mi", A))
+        scale[scale == 0] = 1
+        An = A / (scale[:, :, None] * scale[:, None, :])
+        pinv = np.linalg.pinv(An, rcond=np.finfo(float).eps * (p + r), hermitian=True)
+        sol = np.einsum("mij,mj->mi", pinv, b / scale) / scale
+        return self.yty - np.einsum("mi,mi->m", sol, b), sol[:, p:]
 
     def solve(self, omega: float, per_direction: bool = False) -> tuple[float, np.ndarray]:
         """RSS and the ripple coefficients (cos, sin) at ``omega``; ``per_direction``: separate
         coefficients for v > 0 and v < 0 (cos+, sin+, cos-, sin-)."""
-        if per_direction:
-            def columns(v, x):
-                g = np.column_stack([np.sin(omega * x), np.cos(omega * x)])
-                return np.hstack([g * (v > 0)[:, None], g * (v < 0)[:, None]])
+        if not per_direction:
+            rss, coef = self._solve_sums(*self.sums(omega, 0.0, 1))
+            return float(rss[0]), coef[0]
 
-            R = filter_columns(columns, self.sig.velocity, self.sig.position, self.sig.starts, self.k, self.dt)
-        else:
-            R = self._columns(omega)
+        def columns(v, x):
+            g = np.column_stack([np.sin(omega * x), np.cos(omega * x)])
+            return np.hstack([g * (v > 0)[:, None], g * (v < 0)[:, None]])
+
+        R = filter_columns(columns, self.sig.velocity, self.sig.position, self.sig.starts, self.k, self.dt)
         R = R[self.sig.used]
-        C = self.X0.T @ R
-        A = np.block([[self.A0, C], [C.T, R.T @ R]])
-        b = np.r_[self.b0, R.T @ self.y]
-        scale = np.sqrt(np.diag(A))
-        scale[scale == 0] = 1
-        sol = np.linalg.lstsq(A / np.outer(scale, scale), b / scale, rcond=None)[0] / scale
-        return self.yty - float(sol @ b), sol[self.X0.shape[1]:]
-
-    def _columns(self, omega: float) -> np.ndarray:
-        """``H`` of the interval means of sin(omega x), cos(omega x), x linear between samples,
-        in closed form (the same columns the model's quadrature gives, to (omega dx)^6)."""
-        x = self.sig.position
-        out = np.empty((len(x), 2))
-        edges = list(self.sig.starts) + [len(x)]
-        for s0, s1 in zip(edges[:-1], edges[1:]):
-            xs = np.r_[x[s0], x[s0:s1]]
-            p0, p1 = omega * xs[:-1], omega * xs[1:]
-            d = p1 - p0
-            small = np.abs(d) < 1e-6
-            safe = np.where(small, 1.0, d)
-            mid = 0.5 * (p0 + p1)
-            sin_mean = np.where(small, np.sin(mid), (np.cos(p0) - np.cos(p1)) / safe)
-            cos_mean = np.where(small, np.cos(mid), (np.sin(p1) - np.sin(p0)) / safe)
-            g = np.column_stack([sin_mean, cos_mean])
-            f = _core.DoublePoleFilter(self.k, self.dt, "zero", 2)
-            f.reset(g[0])
-            out[s0:s1] = f.run(g)[0]
-        return out
+        rss, coef = self._solve_sums((self.X0.T @ R)[None], (R.T @ R)[None], (R.T @ self.y)[None])
+        return float(rss[0]), coef[0]
 
     def rss(self, omega: float) -> float:
         return self.solve(omega)[0]
 
+    def rss_grid(self, grid: np.ndarray) -> np.ndarray:
+        """RSS at every omega of an equally spaced grid, one pass over the samples."""
+        step = (grid[-1] - grid[0]) / (len(grid) - 1) if len(grid) > 1 else 0.0
+        return self._solve_sums(*self.sums(grid[0], step, len(grid)))[0]
+
 
 def _search(scan: _Scan, grid: np.ndarray) -> float:
-    values = np.array([scan.rss(w) for w in grid])
+    values = scan.rss_grid(grid)
     i = int(np.argmin(values))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
     g = (math.sqrt(5) - 1) / 2
