@@ -53,6 +53,12 @@ class Rows:
     used: np.ndarray  # bool: enters the regression
     restart: bool  # True when these rows start a new segment
 
+    def head(self, n: int) -> "Rows":
+        """The first ``n`` rows."""
+        return Rows(time=self.time[:n], position=self.position[:n], velocity=self.velocity[:n], acc=self.acc[:n],
+                    vel=self.vel[:n], uf=self.uf[:n], columns=self.columns[:n], used=self.used[:n],
+                    restart=self.restart)
+
 
 class SignalFilters:
     """Streams chunks of (time, position, held voltage) through the filters of one segment at a
@@ -108,7 +114,7 @@ class SignalFilters:
         v = new["v"][LOOKAHEAD:LOOKAHEAD + n]
         xs = new["x"][:n]
         v0, x0 = self._last_vx if self._last_vx is not None else (float(v[0]), float(xs[0]))
-        g = interval_means(self.model.regressors, np.r_[v0, v], np.r_[x0, xs])
+        g = model_interval_means(self.model, np.r_[v0, v], np.r_[x0, xs])
         self._last_vx = (float(v[-1]), float(xs[-1]))
         if self._first:
             self.reg.reset(g[0])
@@ -151,16 +157,26 @@ def interval_means(fn: Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.nda
     return parts[0] + parts[1]
 
 
-def filter_columns(fn: Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.ndarray, x: np.ndarray,
-                   starts: np.ndarray, k: float, dt: float) -> np.ndarray:
+def model_interval_means(model: FrictionModel, v: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``interval_means(model.regressors, v, x)``, computed in C++ (``_core.friction_interval_means``:
+    the same arithmetic in the same order; tests/identify/test_identify_kernels.py)."""
+    xs = model.stribeck_velocity if model.kind == "stribeck" else 0.1
+    return _core.friction_interval_means(model.kind, v, x, xs, model.ripple_omega)
+
+
+def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.ndarray,
+                   x: np.ndarray, starts: np.ndarray, k: float, dt: float) -> np.ndarray:
     """``H`` of the interval means of ``fn(v, x)`` per segment (``starts``: first row of each
-    segment), as :class:`SignalFilters` computes them: for in-memory refits."""
+    segment), as :class:`SignalFilters` computes them: for in-memory refits. ``fn``: a
+    :class:`FrictionModel` (its columns, means in C++) or any function of ``(v, x)``."""
+    means = ((lambda vv, xx: model_interval_means(fn, vv, xx)) if isinstance(fn, FrictionModel)
+             else (lambda vv, xx: interval_means(fn, vv, xx)))
     out = None
     edges = list(starts) + [len(v)]
     for s0, s1 in zip(edges[:-1], edges[1:]):
         if s1 <= s0:
             continue
-        g = interval_means(fn, np.r_[v[s0], v[s0:s1]], np.r_[x[s0], x[s0:s1]])
+        g = means(np.r_[v[s0], v[s0:s1]], np.r_[x[s0], x[s0:s1]])
         if out is None:
             out = np.zeros((len(v), g.shape[1]))
         f = _core.DoublePoleFilter(k, dt, "zero", g.shape[1])

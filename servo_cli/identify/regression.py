@@ -19,52 +19,87 @@ to unit norm (the EMPS description's "condition number of the observation matrix
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from statistics import NormalDist
 
 import numpy as np
 
+from servo_cli import _core
 
-@dataclass
+
 class BlockSums:
-    """Normal equations accumulated block by block (``X`` has ``p`` columns)."""
+    """Normal equations accumulated block by block (``X`` has ``p`` columns): per block
+    ``X_b^T X_b``, ``X_b^T y_b``, ``y_b^T y_b`` and the count, in arrays that grow by doubling
+    (``xtx`` (G, p, p), ``xty`` (G, p), ``yty`` (G,), ``count`` (G,): 22 doubles a block for
+    p = 4, a few MB for an hour of log); the sums of a chunk are formed in C++
+    (``_core.block_sums``)."""
 
-    p: int
-    xtx: list[np.ndarray] = field(default_factory=list)
-    xty: list[np.ndarray] = field(default_factory=list)
-    yty: list[float] = field(default_factory=list)
-    count: list[int] = field(default_factory=list)
-    _open: int | None = None  # id of the block being filled
+    def __init__(self, p: int) -> None:
+        self.p = p
+        self._n = 0
+        self._xtx = np.zeros((16, p, p))
+        self._xty = np.zeros((16, p))
+        self._yty = np.zeros(16)
+        self._count = np.zeros(16, np.int64)
+        self._open: int | None = None  # id of the block being filled
 
     def add(self, block_ids: np.ndarray, X: np.ndarray, y: np.ndarray) -> None:
         """Adds rows (already masked) with their block ids (non-decreasing)."""
         if not len(y):
             return
-        edges = np.flatnonzero(np.diff(block_ids)) + 1
-        for s0, s1 in zip(np.r_[0, edges], np.r_[edges, len(y)]):
-            bid = int(block_ids[s0])
-            Xb, yb = X[s0:s1], y[s0:s1]
-            if bid != self._open:
-                self.xtx.append(np.zeros((self.p, self.p)))
-                self.xty.append(np.zeros(self.p))
-                self.yty.append(0.0)
-                self.count.append(0)
-                self._open = bid
-            self.xtx[-1] += Xb.T @ Xb
-            self.xty[-1] += Xb.T @ yb
-            self.yty[-1] += float(yb @ yb)
-            self.count[-1] += int(s1 - s0)
+        ids = np.ascontiguousarray(block_ids, dtype=np.int64)
+        xtx, xty, yty, count = _core.block_sums(ids, X, y)
+        first = 0
+        if int(ids[0]) == self._open:  # the block continues from the previous rows
+            last = self._n - 1
+            self._xtx[last] += xtx[0]
+            self._xty[last] += xty[0]
+            self._yty[last] += yty[0]
+            self._count[last] += count[0]
+            first = 1
+        new = len(count) - first
+        if self._n + new > len(self._count):
+            size = max(2 * len(self._count), self._n + new)
+            for name in ("_xtx", "_xty", "_yty", "_count"):
+                old = getattr(self, name)
+                grown = np.zeros((size,) + old.shape[1:], old.dtype)
+                grown[:self._n] = old[:self._n]
+                setattr(self, name, grown)
+        sl = slice(self._n, self._n + new)
+        self._xtx[sl], self._xty[sl], self._yty[sl], self._count[sl] = xtx[first:], xty[first:], yty[first:], count[first:]
+        self._n += new
+        self._open = int(ids[-1])
+
+    @property
+    def xtx(self) -> np.ndarray:
+        """``X_b^T X_b`` per block, (G, p, p)."""
+        return self._xtx[:self._n]
+
+    @property
+    def xty(self) -> np.ndarray:
+        """``X_b^T y_b`` per block, (G, p)."""
+        return self._xty[:self._n]
+
+    @property
+    def yty(self) -> np.ndarray:
+        """``y_b^T y_b`` per block, (G,)."""
+        return self._yty[:self._n]
+
+    @property
+    def count(self) -> np.ndarray:
+        """Rows per block, (G,)."""
+        return self._count[:self._n]
 
     @property
     def blocks(self) -> int:
-        return len(self.count)
+        return self._n
 
     @property
     def samples(self) -> int:
-        return int(sum(self.count))
+        return int(self.count.sum())
 
     def totals(self) -> tuple[np.ndarray, np.ndarray, float]:
-        return sum(self.xtx), sum(self.xty), float(sum(self.yty))
+        return self.xtx.sum(axis=0), self.xty.sum(axis=0), float(self.yty.sum())
 
 
 @dataclass
@@ -150,10 +185,8 @@ def solve(sums: BlockSums) -> Fit:
     theta = Ainv @ b
     rss = float(yty - 2 * theta @ b + theta @ A @ theta)
     G = sums.blocks
-    meat = np.zeros_like(A)
-    for xtx, xty in zip(sums.xtx, sums.xty):
-        s = xty - xtx @ theta
-        meat += np.outer(s, s)
+    s = sums.xty - np.einsum("gij,j->gi", sums.xtx, theta)  # the block scores X_b^T e_b, (G, p)
+    meat = np.einsum("gi,gj->ij", s, s)  # sum_b s_b s_b^T (einsum: no BLAS threads)
     factor = G / (G - 1) if G > 1 else math.inf
     cov = factor * (Ainv @ meat @ Ainv)
     return Fit(theta=theta, cov=cov, rss=rss, yty=yty, samples=sums.samples, blocks=G, condition=cond,
