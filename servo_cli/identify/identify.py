@@ -10,7 +10,7 @@ quality (relative force error, residual rms), and cross-validation on other logs
 
 Linear models (``coulomb``, ``asymmetric``, without ripple) are fitted in one streaming pass
 (memory flat in the log's length, apart from the residual-periodicity check, which keeps the
-filtered signals of the first ``KEEP_LIMIT`` samples). ``stribeck`` (nonlinear in ``xs``)
+filtered signals of the first ``KEEP_LIMIT`` rows). ``stribeck`` (nonlinear in ``xs``)
 and ``--ripple`` (nonlinear in ``omega``) keep the filtered signals in memory and refit:
 variable projection (for fixed ``xs``/``omega`` the rest is linear), a scan then a golden
 section search.
@@ -38,7 +38,7 @@ PROBE_SAMPLES = 64
 DEFAULT_K_SAMPLES = 10
 #: Default speed below which the friction model is taken as invalid [m/s].
 DEFAULT_MIN_SPEED = 5e-4
-#: The residual-periodicity check (linear models) runs on the first this many samples.
+#: The residual-periodicity check (linear models) runs on the first this many filtered rows.
 KEEP_LIMIT = 50_000
 #: Warn when a 95 % interval's half-width exceeds this share of the value (b, a; friction: 2x).
 WIDE_INTERVAL = 0.1
@@ -157,6 +157,7 @@ class _Reader:
         self.filters: SignalFilters | None = None
         self.sums: BlockSums | None = None
         self.rows: list[Rows] = []
+        self.kept = 0  # rows kept
         self.dt = self.k = self.block = None
         self.t0 = None
         self.last_t = None
@@ -239,9 +240,11 @@ class _Reader:
         m = rows.used
         self.sums.add(np.floor(rows.time[m] / self.block).astype(np.int64), X[m], rows.uf[m])
         if self.keep:
+            if not self.required:  # the check needs only the first KEEP_LIMIT rows
+                rows = rows.head(KEEP_LIMIT - self.kept)
+                self.keep = self.kept + len(rows.time) < KEEP_LIMIT
             self.rows.append(rows)
-            if self.samples > KEEP_LIMIT and not self.required:  # the check needs only the first part
-                self.keep = False
+            self.kept += len(rows.time)
 
 
 def _replay_options(path: str, options: IdentifyOptions) -> tuple[ReplayOptions, float | None]:
@@ -296,7 +299,7 @@ def _check_log(path: str, rd: _Reader, options: IdentifyOptions) -> None:
 
 
 def _sums_from_signals(model: FrictionModel, sig: _Signals, k: float, dt: float, block: float) -> tuple[BlockSums, np.ndarray]:
-    cols = filter_columns(model.regressors, sig.velocity, sig.position, sig.starts, k, dt)
+    cols = filter_columns(model, sig.velocity, sig.position, sig.starts, k, dt)
     base = [sig.acc[:, None]] + ([sig.vel[:, None]] if model.has_velocity_column else [])
     X = np.hstack(base + [cols])
     m = sig.used
