@@ -27,21 +27,43 @@ import numpy as np
 from servo_cli import _core
 
 
-class BlockSums:
-    """Normal equations accumulated block by block (``X`` has ``p`` columns): per block
-    ``X_b^T X_b``, ``X_b^T y_b``, ``y_b^T y_b`` and the count, in arrays that grow by doubling
-    (``xtx`` (G, p, p), ``xty`` (G, p), ``yty`` (G,), ``count`` (G,): 22 doubles a block for
-    p = 4, a few MB for an hour of log); the sums of a chunk are formed in C++
-    (``_core.block_sums``)."""
+#: Blocks held one by one; beyond, the completed ones are folded into moment sums (below).
+HOLD_BLOCKS = 4096
 
-    def __init__(self, p: int) -> None:
+
+class BlockSums:
+    """Normal equations accumulated block by block (``X`` has ``p`` columns), in memory flat in
+    the number of blocks.
+
+    Each block's ``X_b^T X_b`` (``M_b``), ``X_b^T y_b`` (``c_b``), ``y_b^T y_b`` and count are
+    formed in C++ (``_core.block_sums``) and held, up to ``hold`` blocks. When the buffer is
+    full, the completed blocks are folded: into the totals, and, for the sandwich's meat
+    ``sum_b s_b s_b^T`` with ``s_b = c_b - M_b theta`` (``theta`` known only at the end), into
+    moments about a preliminary estimate ``theta0`` (the least squares of the first blocks):
+    ``r_b = c_b - M_b theta0``, ``sum r_b r_b^T``, ``sum r_b (x) M_b``, ``sum M_b (x) M_b``
+    (p^4 numbers). With ``d = theta - theta0``, ``s_b = r_b - M_b d`` expands exactly into
+    those sums (:meth:`meat`); ``theta0`` close to ``theta`` keeps the expansion free of
+    cancellation (its terms are of the size of the scores). A log of up to ``hold`` blocks
+    (default 4096: 200 s at 10 kHz with the default block) is never folded."""
+
+    def __init__(self, p: int, hold: int | None = None) -> None:
         self.p = p
-        self._n = 0
-        self._xtx = np.zeros((16, p, p))
-        self._xty = np.zeros((16, p))
-        self._yty = np.zeros(16)
-        self._count = np.zeros(16, np.int64)
-        self._open: int | None = None  # id of the block being filled
+        self.hold = max(int(HOLD_BLOCKS if hold is None else hold), 2)
+        self._n = 0  # blocks held
+        self._xtx = np.zeros((self.hold, p, p))
+        self._xty = np.zeros((self.hold, p))
+        self._yty = np.zeros(self.hold)
+        self._count = np.zeros(self.hold, np.int64)
+        self._open: int | None = None  # id of the block being filled (always held)
+        self._folded = 0
+        self._f_count = 0
+        self._f_xtx = np.zeros((p, p))
+        self._f_xty = np.zeros(p)
+        self._f_yty = 0.0
+        self._theta0: np.ndarray | None = None
+        self._r1 = np.zeros((p, p))
+        self._r2 = np.zeros((p, p, p))
+        self._r3 = np.zeros((p, p, p, p))
 
     def add(self, block_ids: np.ndarray, X: np.ndarray, y: np.ndarray) -> None:
         """Adds rows (already masked) with their block ids (non-decreasing)."""
@@ -49,57 +71,70 @@ class BlockSums:
             return
         ids = np.ascontiguousarray(block_ids, dtype=np.int64)
         xtx, xty, yty, count = _core.block_sums(ids, X, y)
-        first = 0
+        i = 0
         if int(ids[0]) == self._open:  # the block continues from the previous rows
             last = self._n - 1
             self._xtx[last] += xtx[0]
             self._xty[last] += xty[0]
             self._yty[last] += yty[0]
             self._count[last] += count[0]
-            first = 1
-        new = len(count) - first
-        if self._n + new > len(self._count):
-            size = max(2 * len(self._count), self._n + new)
-            for name in ("_xtx", "_xty", "_yty", "_count"):
-                old = getattr(self, name)
-                grown = np.zeros((size,) + old.shape[1:], old.dtype)
-                grown[:self._n] = old[:self._n]
-                setattr(self, name, grown)
-        sl = slice(self._n, self._n + new)
-        self._xtx[sl], self._xty[sl], self._yty[sl], self._count[sl] = xtx[first:], xty[first:], yty[first:], count[first:]
-        self._n += new
+            i = 1
+        while i < len(count):
+            if self._n == self.hold:
+                self._fold()
+            take = min(self.hold - self._n, len(count) - i)
+            sl, src = slice(self._n, self._n + take), slice(i, i + take)
+            self._xtx[sl], self._xty[sl], self._yty[sl], self._count[sl] = xtx[src], xty[src], yty[src], count[src]
+            self._n += take
+            i += take
         self._open = int(ids[-1])
 
-    @property
-    def xtx(self) -> np.ndarray:
-        """``X_b^T X_b`` per block, (G, p, p)."""
-        return self._xtx[:self._n]
+    def _fold(self) -> None:
+        """Folds the held blocks but the last (it may still grow) into totals and moments."""
+        k = self._n - 1
+        M, c = self._xtx[:k], self._xty[:k]
+        if self._theta0 is None:
+            self._theta0 = _estimate(M.sum(axis=0), c.sum(axis=0))[0]
+        r = c - np.einsum("gij,j->gi", M, self._theta0)
+        self._r1 += np.einsum("gi,gk->ik", r, r)
+        self._r2 += np.einsum("gi,gkl->ikl", r, M)
+        self._r3 += np.einsum("gij,gkl->ijkl", M, M)
+        self._f_xtx += M.sum(axis=0)
+        self._f_xty += c.sum(axis=0)
+        self._f_yty += float(self._yty[:k].sum())
+        self._f_count += int(self._count[:k].sum())
+        self._folded += k
+        for a in (self._xtx, self._xty, self._yty, self._count):
+            a[0] = a[k]
+        self._n = 1
 
-    @property
-    def xty(self) -> np.ndarray:
-        """``X_b^T y_b`` per block, (G, p)."""
-        return self._xty[:self._n]
-
-    @property
-    def yty(self) -> np.ndarray:
-        """``y_b^T y_b`` per block, (G,)."""
-        return self._yty[:self._n]
-
-    @property
-    def count(self) -> np.ndarray:
-        """Rows per block, (G,)."""
-        return self._count[:self._n]
+    def meat(self, theta: np.ndarray) -> np.ndarray:
+        """``sum_b s_b s_b^T`` over all blocks, ``s_b = X_b^T y_b - X_b^T X_b theta`` (the block
+        scores ``X_b^T e_b``)."""
+        M, c = self._xtx[:self._n], self._xty[:self._n]
+        s = c - np.einsum("gij,j->gi", M, theta)
+        meat = np.einsum("gi,gj->ij", s, s)  # einsum: no BLAS threads
+        if self._folded:
+            d = theta - self._theta0
+            P = np.einsum("ikl,l->ik", self._r2, d)  # sum_b r_b (M_b d)^T
+            meat = meat + self._r1 - P - P.T + np.einsum("ijkl,j,l->ik", self._r3, d, d)
+        return meat
 
     @property
     def blocks(self) -> int:
-        return self._n
+        return self._folded + self._n
 
     @property
     def samples(self) -> int:
-        return int(self.count.sum())
+        return self._f_count + int(self._count[:self._n].sum())
 
     def totals(self) -> tuple[np.ndarray, np.ndarray, float]:
-        return self.xtx.sum(axis=0), self.xty.sum(axis=0), float(self.yty.sum())
+        A = self._xtx[:self._n].sum(axis=0)
+        b = self._xty[:self._n].sum(axis=0)
+        yty = float(self._yty[:self._n].sum())
+        if self._folded:
+            A, b, yty = A + self._f_xtx, b + self._f_xty, yty + self._f_yty
+        return A, b, yty
 
 
 @dataclass
@@ -172,21 +207,25 @@ def condition_number(xtx: np.ndarray) -> float:
     return math.sqrt(w[-1] / w[0]) if w[0] > 0 else math.inf
 
 
+def _estimate(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``theta = A^+ b`` (minimum norm, columns scaled to unit diagonal) and ``A^+``."""
+    scale = np.sqrt(np.diag(A))
+    scale[scale == 0] = 1.0
+    An = A / np.outer(scale, scale)
+    Ainv_n = np.linalg.pinv(An, rcond=1e-12, hermitian=True)
+    Ainv = Ainv_n / np.outer(scale, scale)
+    return Ainv @ b, Ainv
+
+
 def solve(sums: BlockSums) -> Fit:
     """The least-squares estimate and its block sandwich covariance."""
     A, b, yty = sums.totals()
     cond = condition_number(A)
-    scale = np.sqrt(np.diag(A))
-    scale[scale == 0] = 1.0
-    An = A / np.outer(scale, scale)
     rank_deficient = not np.isfinite(cond) or cond > 1e8
-    Ainv_n = np.linalg.pinv(An, rcond=1e-12, hermitian=True)
-    Ainv = Ainv_n / np.outer(scale, scale)
-    theta = Ainv @ b
+    theta, Ainv = _estimate(A, b)
     rss = float(yty - 2 * theta @ b + theta @ A @ theta)
     G = sums.blocks
-    s = sums.xty - np.einsum("gij,j->gi", sums.xtx, theta)  # the block scores X_b^T e_b, (G, p)
-    meat = np.einsum("gi,gj->ij", s, s)  # sum_b s_b s_b^T (einsum: no BLAS threads)
+    meat = sums.meat(theta)
     factor = G / (G - 1) if G > 1 else math.inf
     cov = factor * (Ainv @ meat @ Ainv)
     return Fit(theta=theta, cov=cov, rss=rss, yty=yty, samples=sums.samples, blocks=G, condition=cond,
