@@ -418,7 +418,7 @@ MUTANTS += [
 
 # -- servo_cli/identify ------------------------------------------------------------------------
 PY_ID = ["tests/identify/test_identify_models.py", "tests/identify/test_identify_ripple.py", "tests/identify/test_identify_filters.py", "tests/identify/test_identify_columns.py",
-         "tests/identify/test_identify_emps.py",
+         "tests/identify/test_identify_emps.py", "tests/identify/test_identify_kernels.py",
          "tests/identify/test_identify_regression.py", "tests/identify/test_identify_uncertainty.py",
          "tests/identify/test_identify_sim.py"]
 P = "servo_cli/identify/filters.py"
@@ -445,14 +445,22 @@ MUTANTS += [
 ]
 P = "servo_cli/identify/regression.py"
 MUTANTS += [
-    m("reg-xty", P, "self.xty[-1] += Xb.T @ yb", "self.xty[-1] += 1.01 * (Xb.T @ yb)", "normal equations: X^T y +1 %", pytest=PY_ID),
+    m("reg-xty", P, "self._xty[last] += xty[0]", "self._xty[last] += 1.01 * xty[0]",
+      "normal equations: X^T y of a block continued across chunks +1 %", pytest=PY_ID),
     m("reg-rss", P, "rss = float(yty - 2 * theta @ b + theta @ A @ theta)", "rss = float(yty - theta @ b + theta @ A @ theta)",
       "residual sum of squares: 2 theta^T b -> theta^T b", pytest=PY_ID),
-    m("reg-score-sign", P, "s = xty - xtx @ theta", "s = xty + xtx @ theta", "block score X^T y + X^T X theta", pytest=PY_ID),
+    m("reg-score-sign", P, "s = c - np.einsum(\"gij,j->gi\", M, theta)", "s = c + np.einsum(\"gij,j->gi\", M, theta)",
+      "block score X^T y + X^T X theta", pytest=PY_ID),
+    m("reg-fold-cross-sign", P, "self._r1 - P - P.T +", "self._r1 - P + P.T +",
+      "folded meat: sign of one cross term r_b (M_b d)^T", pytest=PY_ID),
+    m("reg-fold-theta0", P, "r = c - np.einsum(\"gij,j->gi\", M, self._theta0)", "r = c - np.einsum(\"gij,j->gi\", M, 0 * self._theta0)",
+      "folded moments about 0 while meat() expands about theta0", pytest=PY_ID),
+    m("reg-fold-last", P, "        k = self._n - 1\n", "        k = self._n\n",
+      "fold also the open block (its later rows lost from the moments)", pytest=PY_ID),
     m("reg-small-sample", P, "factor = G / (G - 1) if G > 1 else math.inf", "factor = 1.0 if G > 1 else math.inf",
       "covariance without the G/(G-1) correction", pytest=PY_ID),
-    m("reg-meat-one-block", P, "meat += np.outer(s, s)", "meat = np.outer(s, s)", "sandwich meat: only the last block",
-      pytest=PY_ID),
+    m("reg-meat-one-block", P, "meat = np.einsum(\"gi,gj->ij\", s, s)", "meat = np.outer(s[-1], s[-1])",
+      "sandwich meat: only the last block", pytest=PY_ID),
     m("reg-t-dof", P, "return t_quantile_975(self.blocks - 1)", "return t_quantile_975(self.blocks)", "t quantile with G dof, not G - 1",
       pytest=PY_ID),
     m("reg-t-coef", P, "a + 96.36", "a + 97.36", "Hill's t quantile: 96.36 -> 97.36", pytest=PY_ID),
@@ -487,16 +495,44 @@ MUTANTS += [
 ]
 P = "servo_cli/identify/ripple.py"
 MUTANTS += [
-    m("rippy-sin-mean-sign", P, "(np.cos(p0) - np.cos(p1)) / safe", "(np.cos(p1) - np.cos(p0)) / safe",
-      "closed-form mean of sin(omega x): sign", pytest=PY_ID),
-    m("rippy-cos-mean", P, "(np.sin(p1) - np.sin(p0)) / safe", "1.01 * (np.sin(p1) - np.sin(p0)) / safe",
-      "closed-form mean of cos(omega x) +1 %", pytest=PY_ID),
-    m("rippy-sin-at-end", P, "sin_mean = np.where(small, np.sin(mid), (np.cos(p0) - np.cos(p1)) / safe)",
-      "sin_mean = np.sin(p1)", "scan's sin column: the end sample's value instead of the interval mean", pytest=PY_ID),
-    m("rippy-hold", P, "f = _core.DoublePoleFilter(self.k, self.dt, \"zero\", 2)", "f = _core.DoublePoleFilter(self.k, self.dt, \"linear\", 2)",
-      "scan's ripple columns filtered linear, not held", pytest=PY_ID),
     m("rippy-grid-step", P, "step = 2 * math.pi / travel / 4", "step = 2 * math.pi / travel * 4",
       "omega grid 16x coarser (a quarter of the resolution -> 4 resolutions)", pytest=PY_ID),
+    m("rippy-rr-order", P, "RR = np.stack([rr[:, [0, 1]], rr[:, [1, 2]]], axis=1)", "RR = np.stack([rr[:, [2, 1]], rr[:, [1, 0]]], axis=1)",
+      "scan refit: sum s^2 and sum c^2 swapped", pytest=PY_ID),
+    m("rippy-scale", P, "An = A / (scale[:, :, None] * scale[:, None, :])", "An = A / (scale[:, :, None] * scale[:, :, None])",
+      "scan refit: the normal equations scaled on one side only", pytest=PY_ID),
+]
+
+# -- identification_columns.hpp: the batch kernels (interval means, block sums, ripple scan) --
+PY_IDK = ["tests/identify/test_identify_kernels.py", "tests/identify/test_identify_ripple.py",
+          "tests/identify/test_identify_columns.py", "tests/identify/test_identify_sim.py"]
+
+
+def idk(id, old, new, description, **kw):
+    return m(id, H + "identification_columns.hpp", old, new, description, pytest=kw.pop("pytest", PY_IDK), **kw)
+
+
+MUTANTS += [
+    idk("idk-crossing", "const double theta = cross ? v0 / (v0 - v1) : 1.0;", "const double theta = cross ? v1 / (v1 - v0) : 1.0;",
+        "interval means: sign change split at 1 - theta"),
+    idk("idk-gl-weight", "const double w[3] = {5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0};", "const double w[3] = {5.0 / 9.0, 8.0 / 9.09, 5.0 / 9.0};",
+        "interval means: middle Gauss-Legendre weight -1 %"),
+    idk("idk-asym-sign", "out[i++] = -neg;", "out[i++] = neg;", "asymmetric: negative Coulomb column sign"),
+    idk("idk-stribeck", "out[i++] = std::exp(-(t * t)) * s;", "out[i++] = std::exp(-std::fabs(t)) * s;", "Stribeck exponent 2 -> 1"),
+    idk("idk-block-xty", "b[i] += xi * yr;", "b[i] += 1.01 * xi * yr;", "block sums: X^T y +1 %"),
+    idk("idk-block-symmetric", "for (int j = 0; j < i; ++j) a[i * p + j] = a[j * p + i];", "for (int j = 0; j < i; ++j) a[i * p + j] = 0.0;",
+        "block sums: lower triangle of X^T X left at 0"),
+    idk("idk-scan-block-phase", "hi_r[a] = hi_r[a - 1] * w8r - hi_i[a - 1] * w8i;", "hi_r[a] = hi_r[a - 1] * wr - hi_i[a - 1] * w8i;",
+        "scan: phases of lanes 8-63 from the wrong rotation"),
+    idk("idk-scan-mean-sign", "mi[l] = (pre[l] - er[l]) * inv;", "mi[l] = (er[l] - pre[l]) * inv;",
+        "scan: closed-form mean of sin(omega x): sign"),
+    idk("idk-scan-mid", "mr[l] = er[l] + ei[l] * h;", "mr[l] = er[l];", "scan: mean below |omega dx| < 1e-6 at the end sample, not the middle"),
+    idk("idk-scan-sin-at-end", "const double inv = inv_om[l] * inv_dx;", "const double inv = 0.0 * inv_om[l] * inv_dx;",
+        "scan: interval means replaced by 0"),
+    idk("idk-scan-chain", "const double b_r = f10 * ar[l] + f11 * br[l] + g1 * mr[l];",
+        "const double b_r = f10 * ar[l] + f11 * br[l] + 1.01 * g1 * mr[l];", "scan: cos chain's second-stage input +1 %"),
+    idk("idk-scan-restart", "ar[l] = br[l] = pre[l] = er[l];", "pre[l] = er[l];", "scan: the chains do not restart at a segment"),
+    idk("idk-scan-cross", "as[l] += xq * bi[l];", "as[l] += xq * br[l];", "scan: X0^T R of the sin column from the cos column"),
 ]
 P = "servo_cli/replay/timing.py"
 MUTANTS += [
