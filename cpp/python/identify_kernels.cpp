@@ -53,9 +53,122 @@ void check_scan(py::ssize_t n, const Ids& starts, double k, double dt, double om
   if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
 }
 
+// The filters of servo_cli.identify.filters.SignalFilters for one segment, in two passes per
+// chunk: `front` (position chain: s H x, s^2 H x; velocity estimate s/(k_v s+1)^2 x, k_v = dt;
+// voltage chain H u, held) over the new samples, `back` (the columns' chains H g, held; the
+// low-speed weight H 1(|v| < v_min), linear) over the rows ready. Each chain is a
+// DoublePoleChain stepped as DoublePoleFilter.run steps it: the same numbers, fewer outputs.
+class IdentificationChains {
+ public:
+  using Chain = servo_uio::DoublePoleChain<double>;
+  IdentificationChains(double k, double dt, int columns)
+      : pos_({k, dt, Chain::Hold::linear}), vel_({dt, dt, Chain::Hold::linear}), volt_({k, dt, Chain::Hold::zero}),
+        low_({k, dt, Chain::Hold::linear}),
+        cols_(static_cast<std::size_t>(columns), Chain({k, dt, Chain::Hold::zero})) {}
+
+  static void check(double k, double dt, int columns) {
+    if (columns < 1) throw py::value_error("columns must be >= 1");
+    for (const Chain::Params& p : {Chain::Params{k, dt, Chain::Hold::linear}, Chain::Params{dt, dt, Chain::Hold::linear}}) {
+      const servo_uio::Status st = Chain::validate(p);
+      if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+    }
+  }
+
+  void reset_position(double x0) {
+    pos_.reset(x0);
+    vel_.reset(x0);
+  }
+
+  void reset_columns(const Array& g0, double low0) {
+    if (g0.ndim() != 1 || g0.shape(0) != static_cast<py::ssize_t>(cols_.size()))
+      throw py::value_error("reset_columns: one value per column");
+    for (std::size_t j = 0; j < cols_.size(); ++j) cols_[j].reset(g0.data()[j]);
+    low_.reset(low0);
+  }
+
+  py::tuple front(const Array& x, const Array& u) {
+    if (x.ndim() != 1 || u.ndim() != 1 || x.shape(0) != u.shape(0)) throw py::value_error("front: x and u (N,)");
+    const py::ssize_t n = x.shape(0);
+    py::array_t<double> acc(n), vel(n), uf(n), vest(n);
+    const double* px = x.data();
+    const double* pu = u.data();
+    double *pa = acc.mutable_data(), *pv = vel.mutable_data(), *pf = uf.mutable_data(), *pe = vest.mutable_data();
+    {
+      py::gil_scoped_release release;
+      Chain pos = pos_, ve = vel_, vo = volt_;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        pos.step(px[i]);
+        pv[i] = pos.derivative();
+        pa[i] = pos.second_derivative();
+        ve.step(px[i]);
+        pe[i] = ve.derivative();
+        vo.step(pu[i]);
+        pf[i] = vo.second();
+      }
+      pos_ = pos;
+      vel_ = ve;
+      volt_ = vo;
+    }
+    return py::make_tuple(acc, vel, uf, vest);
+  }
+
+  py::tuple back(const Array& g, const Array& v, double min_speed) {
+    const py::ssize_t m = static_cast<py::ssize_t>(cols_.size());
+    if (g.ndim() != 2 || g.shape(1) != m || v.ndim() != 1 || v.shape(0) != g.shape(0))
+      throw py::value_error("back: g (N, columns) and v (N,)");
+    const py::ssize_t n = g.shape(0);
+    py::array_t<double> out({n, m}), w(n);
+    const double* pg = g.data();
+    const double* pv = v.data();
+    double* po = out.mutable_data();
+    double* pw = w.mutable_data();
+    {
+      py::gil_scoped_release release;
+      for (py::ssize_t j = 0; j < m; ++j) {
+        Chain c = cols_[static_cast<std::size_t>(j)];
+        for (py::ssize_t i = 0; i < n; ++i) {
+          c.step(pg[i * m + j]);
+          po[i * m + j] = c.second();
+        }
+        cols_[static_cast<std::size_t>(j)] = c;
+      }
+      Chain low = low_;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        low.step(std::fabs(pv[i]) < min_speed ? 1.0 : 0.0);
+        pw[i] = low.second();
+      }
+      low_ = low;
+    }
+    return py::make_tuple(out, w);
+  }
+
+ private:
+  Chain pos_, vel_, volt_, low_;
+  std::vector<Chain> cols_;
+};
+
 }  // namespace
 
 void bind_identify_kernels(py::module_& m) {
+  py::class_<IdentificationChains>(m, "IdentificationChains", R"pbdoc(The identification filters of one segment (SignalFilters).
+
+front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt);
+back(g, v, min_speed) over ready rows: (H g held per column, H 1(|v| < min_speed) linear).
+H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries across calls.)pbdoc")
+      .def(py::init([](double k, double dt, int columns) {
+             IdentificationChains::check(k, dt, columns);
+             return IdentificationChains(k, dt, columns);
+           }),
+           py::arg("k"), py::arg("dt"), py::arg("columns"))
+      .def("reset_position", &IdentificationChains::reset_position, py::arg("x0"),
+           "The position and velocity chains at rest at x0.")
+      .def("reset_columns", &IdentificationChains::reset_columns, py::arg("g0"), py::arg("low0"),
+           "The column chains at rest at g0 (one per column), the low-speed chain at low0.")
+      .def("front", &IdentificationChains::front, py::arg("x"), py::arg("u"),
+           "Filters new samples: returns (acc, vel, uf, v) = (s^2 H x, s H x, H u, s/(dt s+1)^2 x).")
+      .def("back", &IdentificationChains::back, py::arg("g"), py::arg("v"), py::arg("min_speed"),
+           "Filters ready rows: returns (H g (N, columns), H 1(|v| < min_speed)).");
+
   m.def(
       "friction_interval_means",
       [](const std::string& kind, const Array& v, const Array& x, double stribeck_velocity, py::object ripple_omega) {
@@ -111,6 +224,47 @@ changes sign is split at the crossing, each part by 3-point Gauss-Legendre. Retu
       R"pbdoc(Normal equations of each run of equal consecutive ids (non-decreasing).
 
 Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pbdoc");
+
+  m.def(
+      "block_sums_rows",
+      [](const Array& time, double block, const py::list& parts, const Array& y, const Mask& used) {
+        const py::ssize_t n = time.shape(0);
+        if (time.ndim() != 1 || y.ndim() != 1 || used.ndim() != 1 || y.shape(0) != n || used.shape(0) != n)
+          throw py::value_error("block_sums_rows: time, y and used (N,)");
+        if (!(std::isfinite(block) && block > 0)) throw py::value_error("block_sums_rows: block must be finite and > 0");
+        std::vector<Array> keep;
+        std::vector<servo_uio::StridedColumn> cols;
+        for (const py::handle h : parts) {
+          Array a = Array::ensure(h);
+          if (!a || a.shape(0) != n || a.ndim() < 1 || a.ndim() > 2)
+            throw py::value_error("block_sums_rows: parts of shape (N,) or (N, m)");
+          const std::size_t width = a.ndim() == 2 ? static_cast<std::size_t>(a.shape(1)) : 1;
+          for (std::size_t j = 0; j < width; ++j) cols.push_back({a.data() + j, width});
+          keep.push_back(std::move(a));
+        }
+        if (cols.empty() || cols.size() > 16) throw py::value_error("block_sums_rows: 1 to 16 columns");
+        const int p = static_cast<int>(cols.size());
+        std::vector<double> xtx, xty, yty;
+        std::vector<std::int64_t> count, ids;
+        std::size_t runs;
+        {
+          py::gil_scoped_release release;
+          runs = servo_uio::block_sums_rows(time.data(), block, cols.data(), p, y.data(), used.data(),
+                                            static_cast<std::size_t>(n), xtx, xty, yty, count, ids);
+        }
+        const py::ssize_t b = static_cast<py::ssize_t>(runs), pp = p;
+        py::array_t<double> a({b, pp, pp}), c({b, pp}), d(b);
+        py::array_t<std::int64_t> e(b), f(b);
+        std::copy(xtx.begin(), xtx.end(), a.mutable_data());
+        std::copy(xty.begin(), xty.end(), c.mutable_data());
+        std::copy(yty.begin(), yty.end(), d.mutable_data());
+        std::copy(count.begin(), count.end(), e.mutable_data());
+        std::copy(ids.begin(), ids.end(), f.mutable_data());
+        return py::make_tuple(a, c, d, e, f);
+      },
+      py::arg("time"), py::arg("block"), py::arg("parts"), py::arg("y"), py::arg("used"),
+      R"pbdoc(block_sums of the used rows of the design matrix [parts...] (each (N,) or (N, m), not
+assembled), block ids floor(time / block). Returns (xtx, xty, yty, count, ids), one entry per run.)pbdoc");
 
   m.def(
       "ripple_scan",

@@ -109,6 +109,21 @@ inline void interval_means(const FrictionColumns& cols, const double* v, const d
   }
 }
 
+/// a (p x p, upper triangle) += x x^T, b += x y.
+inline void accumulate_row(double* a, double* b, const double* x, double y, int p) noexcept {
+  for (int i = 0; i < p; ++i) {
+    const double xi = x[i];
+    for (int j = i; j < p; ++j) a[i * p + j] += xi * x[j];
+    b[i] += xi * y;
+  }
+}
+
+/// The lower triangle of a (p x p) from the upper.
+inline void symmetrize(double* a, int p) noexcept {
+  for (int i = 0; i < p; ++i)
+    for (int j = 0; j < i; ++j) a[i * p + j] = a[j * p + i];
+}
+
 /// Normal equations of consecutive rows with the same id (ids non-decreasing): for each run b,
 /// xtx[b] (p x p), xty[b] (p), yty[b], count[b]. X is row-major (n, p). Returns the runs.
 inline std::size_t block_sums(const std::int64_t* ids, const double* X, const double* y, std::size_t n, int p,
@@ -125,22 +140,60 @@ inline std::size_t block_sums(const std::int64_t* ids, const double* X, const do
     double* b = xty.data() + runs * static_cast<std::size_t>(p);
     double yy = 0.0;
     for (std::size_t r = s0; r < s1; ++r) {
-      const double* xr = X + r * static_cast<std::size_t>(p);
       const double yr = y[r];
-      for (int i = 0; i < p; ++i) {
-        const double xi = xr[i];
-        for (int j = i; j < p; ++j) a[i * p + j] += xi * xr[j];
-        b[i] += xi * yr;
-      }
+      accumulate_row(a, b, X + r * static_cast<std::size_t>(p), yr, p);
       yy += yr * yr;
     }
-    for (int i = 0; i < p; ++i)
-      for (int j = 0; j < i; ++j) a[i * p + j] = a[j * p + i];
+    symmetrize(a, p);
     yty.push_back(yy);
     count.push_back(static_cast<std::int64_t>(s1 - s0));
     ++runs;
     s0 = s1;
   }
+  return runs;
+}
+
+/// One column of a design matrix: values at data[i * stride].
+struct StridedColumn {
+  const double* data;
+  std::size_t stride;
+};
+
+/// `block_sums` of the used rows (used[i] != 0) of the design matrix whose p columns are
+/// `columns` (not assembled), with the block id floor(time[i] / block) of each row; `ids` gets
+/// each run's id. Returns the runs.
+inline std::size_t block_sums_rows(const double* time, double block, const StridedColumn* columns, int p,
+                                   const double* y, const std::uint8_t* used, std::size_t n, std::vector<double>& xtx,
+                                   std::vector<double>& xty, std::vector<double>& yty,
+                                   std::vector<std::int64_t>& count, std::vector<std::int64_t>& ids) {
+  std::size_t runs = 0;
+  const std::size_t pp = static_cast<std::size_t>(p) * static_cast<std::size_t>(p);
+  double xr[16];
+  double* a = nullptr;
+  double* b = nullptr;
+  std::int64_t open = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    if (!used[r]) continue;
+    const std::int64_t id = static_cast<std::int64_t>(std::floor(time[r] / block));
+    if (runs == 0 || id != open) {
+      if (runs > 0) symmetrize(a, p);
+      xtx.resize(xtx.size() + pp, 0.0);
+      xty.resize(xty.size() + static_cast<std::size_t>(p), 0.0);
+      yty.push_back(0.0);
+      count.push_back(0);
+      ids.push_back(id);
+      a = xtx.data() + runs * pp;
+      b = xty.data() + runs * static_cast<std::size_t>(p);
+      open = id;
+      ++runs;
+    }
+    for (int i = 0; i < p; ++i) xr[i] = columns[i].data[r * columns[i].stride];
+    const double yr = y[r];
+    accumulate_row(a, b, xr, yr, p);
+    yty.back() += yr * yr;
+    ++count.back();
+  }
+  if (runs > 0) symmetrize(a, p);
   return runs;
 }
 
