@@ -74,12 +74,11 @@ class SignalFilters:
         self._make()
 
     def _make(self) -> None:
-        k, dt = self.k, self.dt
-        self.pos = _core.DoublePoleFilter(k, dt, "linear", 1)
-        self.vfilt = _core.DoublePoleFilter(dt, dt, "linear", 1)
-        self.volt = _core.DoublePoleFilter(k, dt, "zero", 1)
-        self.reg = _core.DoublePoleFilter(k, dt, "zero", self.columns)
-        self.low = _core.DoublePoleFilter(k, dt, "linear", 1)
+        # The chains (C++, _core.IdentificationChains, DoublePoleChain each): position x,
+        # k, held linear (s H x, s^2 H x); velocity estimate x, k_v = dt, linear (s/(k_v s+1)^2 x);
+        # voltage u, k, zero hold (H u); the columns g, k, zero hold (H g); the low-speed
+        # weight, k, linear (H 1(|v| < v_min)).
+        self.chains = _core.IdentificationChains(self.k, self.dt, self.columns)
         self._pending: dict[str, np.ndarray] | None = None
         self._since_start = 0
         self._first = True  # the regressor filters start at the first row
@@ -97,12 +96,9 @@ class SignalFilters:
         if not len(x):
             return None
         if not self._started:  # at rest at the segment's first position
-            self.pos.reset(float(x[0]))
-            self.vfilt.reset(float(x[0]))
+            self.chains.reset_position(float(x[0]))
             self._started = True
-        hx, vel, acc = self.pos.run(x)
-        _, vest, _ = self.vfilt.run(x)
-        uf, _, _ = self.volt.run(u_held)
+        acc, vel, uf, vest = self.chains.front(x, u_held)
         new = {"time": time, "x": x, "acc": acc, "vel": vel, "uf": uf, "v": vest}
         if self._pending is not None:
             new = {key: np.concatenate([self._pending[key], val]) for key, val in new.items()}
@@ -117,23 +113,15 @@ class SignalFilters:
         g = model_interval_means(self.model, np.r_[v0, v], np.r_[x0, xs])
         self._last_vx = (float(v[-1]), float(xs[-1]))
         if self._first:
-            self.reg.reset(g[0])
-            self.low.reset(1.0)  # the start counts as low speed: excluded until it decays
+            self.chains.reset_columns(g[0], 1.0)  # the start counts as low speed: excluded until it decays
             self._first = False
-        cols, _, _ = self.reg.run(g if self.columns > 1 else g[:, 0])
-        w, _, _ = self.low.run((np.abs(v) < self.min_speed).astype(np.float64))
+        cols, w = self.chains.back(g, v, self.min_speed)
         index = self._since_start + np.arange(n)
         self._since_start += n
         used = (index >= self.warmup) & (w <= self.max_low_weight)
         restart, self._new_segment = self._new_segment, False
         return Rows(time=new["time"][:n], position=xs, velocity=v, acc=new["acc"][:n], vel=new["vel"][:n],
                     uf=new["uf"][:n], columns=cols.reshape(n, self.columns), used=used, restart=restart)
-
-
-def design_matrix(model: FrictionModel, rows: Rows) -> np.ndarray:
-    """``[acc, vel, H g...]`` (``vel`` left out for the asymmetric model)."""
-    base = [rows.acc[:, None]] + ([rows.vel[:, None]] if model.has_velocity_column else [])
-    return np.hstack(base + [rows.columns])
 
 
 _GL_NODES = np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])

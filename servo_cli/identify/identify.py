@@ -26,7 +26,7 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
-from servo_cli.identify.filters import MAX_LOW_WEIGHT, Rows, SignalFilters, design_matrix, filter_columns
+from servo_cli.identify.filters import MAX_LOW_WEIGHT, Rows, SignalFilters, filter_columns
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
 from servo_cli.identify.regression import BlockSums, Fit, evaluate, solve, t_quantile_975
 from servo_cli.log import LogReader, topics
@@ -236,9 +236,8 @@ class _Reader:
             return
         if len(rows.velocity):
             self.max_speed = max(self.max_speed, float(np.max(np.abs(rows.velocity))))
-        X = design_matrix(self.model, rows)
-        m = rows.used
-        self.sums.add(np.floor(rows.time[m] / self.block).astype(np.int64), X[m], rows.uf[m])
+        base = [rows.acc] + ([rows.vel] if self.model.has_velocity_column else [])
+        self.sums.add_rows(rows.time, self.block, base + [rows.columns], rows.uf, rows.used)  # design_matrix's rows
         if self.keep:
             if not self.required:  # the check needs only the first KEEP_LIMIT rows
                 rows = rows.head(KEEP_LIMIT - self.kept)

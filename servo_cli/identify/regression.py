@@ -71,8 +71,20 @@ class BlockSums:
             return
         ids = np.ascontiguousarray(block_ids, dtype=np.int64)
         xtx, xty, yty, count = _core.block_sums(ids, X, y)
+        self._append(int(ids[0]), int(ids[-1]), xtx, xty, yty, count)
+
+    def add_rows(self, time: np.ndarray, block: float, parts: list[np.ndarray], y: np.ndarray,
+                 used: np.ndarray) -> None:
+        """Adds the used rows of the design matrix ``[parts...]`` (each (N,) or (N, m), not
+        assembled), block ids ``floor(time / block)`` (non-decreasing)."""
+        xtx, xty, yty, count, ids = _core.block_sums_rows(time, block, parts, y, np.asarray(used, dtype=np.uint8))
+        if len(ids):
+            self._append(int(ids[0]), int(ids[-1]), xtx, xty, yty, count)
+
+    def _append(self, first_id: int, last_id: int, xtx, xty, yty, count) -> None:
+        """Runs of rows' sums (ids of the first and the last run)."""
         i = 0
-        if int(ids[0]) == self._open:  # the block continues from the previous rows
+        if first_id == self._open:  # the block continues from the previous rows
             last = self._n - 1
             self._xtx[last] += xtx[0]
             self._xty[last] += xty[0]
@@ -87,7 +99,7 @@ class BlockSums:
             self._xtx[sl], self._xty[sl], self._yty[sl], self._count[sl] = xtx[src], xty[src], yty[src], count[src]
             self._n += take
             i += take
-        self._open = int(ids[-1])
+        self._open = last_id
 
     def _fold(self) -> None:
         """Folds the held blocks but the last (it may still grow) into totals and moments."""
