@@ -66,6 +66,27 @@ def test_block_sums_match_numpy_per_block():
         _core.block_sums(ids[::-1].copy(), X, y)
 
 
+def test_block_sums_of_rows_match_the_assembled_matrix():
+    """The used rows of [acc, vel, columns] with ids floor(t / block), unassembled, as numpy on
+    the assembled and masked matrix; a block continued across calls merges."""
+    rng = np.random.default_rng(4)
+    n = 2000
+    t = np.sort(rng.uniform(0, 1, n))
+    acc, vel, cols, y = rng.normal(size=n), rng.normal(size=n), rng.normal(size=(n, 3)), rng.normal(size=n)
+    used = rng.random(n) > 0.25
+    X = np.column_stack([acc, vel, cols])
+    ref = BlockSums(5)
+    ref.add(np.floor(t[used] / 0.03).astype(np.int64), X[used], y[used])
+    got = BlockSums(5)
+    for c in (slice(0, 777), slice(777, n)):
+        got.add_rows(t[c], 0.03, [acc[c], vel[c], cols[c]], y[c], used[c])
+    assert got.blocks == ref.blocks == len(np.unique(np.floor(t[used] / 0.03))) and got.samples == used.sum()
+    for a, b in zip(got.totals(), ref.totals()):
+        np.testing.assert_allclose(a, b, rtol=1e-13)
+    theta = rng.normal(size=5)
+    np.testing.assert_allclose(got.meat(theta), _rows_meat(X[used], y[used], np.floor(t[used] / 0.03), theta), rtol=1e-12)
+
+
 def _rows_meat(X, y, ids, theta):
     """The sandwich's meat from each block's own score X_b^T (y_b - X_b theta)."""
     meat = np.zeros((X.shape[1], X.shape[1]))
@@ -167,3 +188,19 @@ def test_scan_rss_is_the_least_squares_with_the_ripple_columns():
         assert abs(scan.rss(grid[j]) - rss) <= 1e-9 * (y[used] @ y[used])
     assert abs(grid[np.argmin(got)] - 300.0) <= grid[1] - grid[0]
     assert got.min() < 0.9 * scan.rss0
+
+
+def test_ripple_columns_with_steps_far_below_a_period():
+    """Position steps with |omega dx| < 1e-6 (the kernel's mean at the interval's middle) and
+    larger ones, one segment restart: the columns as filter_columns' quadrature computes them."""
+    rng = np.random.default_rng(9)
+    n, k, dt, omega = 3000, 2e-3, 1e-4, 300.0
+    dx = np.where(rng.random(n) < 0.5, 1e-10, 2e-6) * rng.choice([-1.0, 1.0], n)
+    dx[rng.random(n) < 0.2] = 0.0
+    x = 0.01 + np.cumsum(dx)
+    assert np.mean((np.abs(omega * dx) < 1e-6) & (dx != 0)) > 0.3
+    starts = np.array([0, 1700])
+    got = _core.ripple_columns(x, starts, k, dt, omega)
+    ref = filter_columns(lambda vv, xx: np.column_stack([np.sin(omega * xx), np.cos(omega * xx)]), np.zeros(n), x,
+                         starts, k, dt)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
