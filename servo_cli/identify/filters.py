@@ -167,8 +167,7 @@ def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.nda
         g = means(np.r_[v[s0], v[s0:s1]], np.r_[x[s0], x[s0:s1]])
         if out is None:
             out = np.zeros((len(v), g.shape[1]))
-        f = _core.DoublePoleFilter(k, dt, "zero", g.shape[1])
-        f.reset(g[0])
-        h, _, _ = f.run(g if g.shape[1] > 1 else g[:, 0])
-        out[s0:s1] = h.reshape(s1 - s0, g.shape[1])
+        f = _core.IdentificationChains(k, dt, g.shape[1])  # its column chains: H, held
+        f.reset_columns(g[0], 0.0)
+        out[s0:s1] = f.back(g, np.zeros(s1 - s0), 0.0)[0]
     return out

@@ -147,6 +147,13 @@ class _Signals:
         return cls(cat("time"), cat("position"), cat("velocity"), cat("acc"), cat("vel"), cat("uf"), cat("used"),
                    starts.astype(np.int64))
 
+    def head(self, n: int) -> "_Signals":
+        """The first ``n`` rows."""
+        if n >= len(self.time):
+            return self
+        return _Signals(self.time[:n], self.position[:n], self.velocity[:n], self.acc[:n], self.vel[:n], self.uf[:n],
+                        self.used[:n], self.starts[self.starts < n])
+
 
 class _Reader:
     """Feeds a log's samples, segment by segment, to :class:`SignalFilters` and collects
@@ -297,14 +304,15 @@ def _check_log(path: str, rd: _Reader, options: IdentifyOptions) -> None:
             f"8 k after the start)")
 
 
-def _sums_from_signals(model: FrictionModel, sig: _Signals, k: float, dt: float, block: float) -> tuple[BlockSums, np.ndarray]:
+def _sums_from_signals(model: FrictionModel, sig: _Signals, k: float, dt: float, block: float,
+                       design: bool = True) -> tuple[BlockSums, np.ndarray | None]:
+    """The block sums of a model's regression on signals in memory, and its design matrix
+    ``[acc, vel, H g...]`` (all rows; ``None`` unless ``design``)."""
     cols = filter_columns(model, sig.velocity, sig.position, sig.starts, k, dt)
-    base = [sig.acc[:, None]] + ([sig.vel[:, None]] if model.has_velocity_column else [])
-    X = np.hstack(base + [cols])
-    m = sig.used
-    sums = BlockSums(X.shape[1])
-    sums.add(np.floor(sig.time[m] / block).astype(np.int64), X[m], sig.uf[m])
-    return sums, X
+    base = [sig.acc] + ([sig.vel] if model.has_velocity_column else [])
+    sums = BlockSums(len(base) + cols.shape[1])
+    sums.add_rows(sig.time, block, base + [cols], sig.uf, sig.used)
+    return sums, (np.column_stack(base + [cols]) if design else None)
 
 
 def _golden(f: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
@@ -329,7 +337,7 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
     """``xs`` by variable projection: a log-spaced scan, then golden section on log xs."""
     def rss(log_xs: float) -> float:
         m = FrictionModel("stribeck", math.exp(log_xs), model.ripple_omega)
-        return solve(_sums_from_signals(m, sig, k, dt, block)[0]).rss
+        return solve(_sums_from_signals(m, sig, k, dt, block, design=False)[0]).rss
 
     lo, hi = math.log(2 * speeds[0]), math.log(max(speeds[1], 4 * speeds[0]))
     grid = np.linspace(lo, hi, 25)
@@ -343,9 +351,8 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
 def _nonlinear_cov(model: FrictionModel, sig: _Signals, k, dt, block, theta: np.ndarray) -> tuple[np.ndarray, dict]:
     """Block sandwich covariance of (theta, xs, omega) from the Jacobian of the prediction;
     returns the covariance of theta and the variances of the nonlinear parameters."""
-    m = sig.used
     _, X = _sums_from_signals(model, sig, k, dt, block)
-    cols = [X[m]]
+    parts = [X]
     names = []
     for name in ("stribeck_velocity", "ripple_omega"):
         value = getattr(model, name)
@@ -354,23 +361,27 @@ def _nonlinear_cov(model: FrictionModel, sig: _Signals, k, dt, block, theta: np.
         h = 1e-4 * value
         up = FrictionModel(model.kind, **{**_nl(model), name: value + h})
         dn = FrictionModel(model.kind, **{**_nl(model), name: value - h})
-        d = (_sums_from_signals(up, sig, k, dt, block)[1] @ theta - _sums_from_signals(dn, sig, k, dt, block)[1] @ theta) / (2 * h)
-        cols.append(d[m][:, None])
+        d = (_predict(_sums_from_signals(up, sig, k, dt, block)[1], theta)
+             - _predict(_sums_from_signals(dn, sig, k, dt, block)[1], theta)) / (2 * h)
+        parts.append(d)
         names.append(name)
-    J = np.hstack(cols)
-    e = sig.uf[m] - X[m] @ theta
-    bid = np.floor(sig.time[m] / block).astype(np.int64)
-    A = J.T @ J
+    e = sig.uf - _predict(X, theta)
+    # J = [X, d...] on the used rows: A = J^T J and the block scores J_b^T e_b are the block
+    # sums of J against e (its X^T y), summed in C++ without assembling J.
+    sums = BlockSums(X.shape[1] + len(names))
+    sums.add_rows(sig.time, block, parts, e, sig.used)
+    A = sums.totals()[0]
     Ainv = np.linalg.pinv(A, hermitian=True)
-    meat = np.zeros_like(A)
-    edges = np.r_[0, np.flatnonzero(np.diff(bid)) + 1, len(bid)]
-    G = len(edges) - 1
-    for s0, s1 in zip(edges[:-1], edges[1:]):
-        s = J[s0:s1].T @ e[s0:s1]
-        meat += np.outer(s, s)
+    meat = sums.meat(np.zeros(A.shape[0]))
+    G = sums.blocks
     cov = (G / (G - 1) if G > 1 else math.inf) * (Ainv @ meat @ Ainv)
     p = X.shape[1]
     return cov[:p, :p], {name: float(cov[p + i, p + i]) for i, name in enumerate(names)}
+
+
+def _predict(X: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``X @ theta`` (einsum: no BLAS threads on a long X)."""
+    return np.einsum("ij,j->i", X, theta)
 
 
 def _nl(model: FrictionModel) -> dict:
@@ -437,15 +448,18 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     _check_log(path, rd, options)
     k, dt, block = rd.k, rd.dt, rd.block
     sig = _Signals.concat(rd.rows) if rd.rows else None
+    rd.rows = []  # held once, in sig
     model = _nonlinear_model(options, first, sig, rd)
-    sums = _sums_from_signals(model, sig, k, dt, block)[0] if nonlinear else rd.sums
+    sums = _sums_from_signals(model, sig, k, dt, block, design=False)[0] if nonlinear else rd.sums
     fit = solve(sums)
     cov, nl_var = (_nonlinear_cov(model, sig, k, dt, block, fit.theta) if nonlinear else (fit.cov, {}))
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
     warnings = _warnings(model, fit, values, errors, t)
     if not options.ripple and options.check_periodicity and sig is not None:
-        warnings += [w for w in (ripple_mod.periodicity_warning(model, sig, k, dt, block, fit, _sums_from_signals),) if w]
+        # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
+        warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,
+                                                                _sums_from_signals),) if w]
     excluded = _excluded(replayed)
     warnings += _bad_sample_warning(excluded)
     result = IdentifyResult(

@@ -178,7 +178,7 @@ def periodicity_warning(model: FrictionModel, sig, k, dt, block, fit, sums_fn) -
     omega = _search(scan, grid)
     share = 1 - scan.rss(omega) / scan.rss0 if scan.rss0 > 0 else 0.0
     with_ripple = FrictionModel(model.kind, model.stribeck_velocity, omega)
-    rfit = solve(sums_fn(with_ripple, sig, k, dt, block)[0])
+    rfit = solve(sums_fn(with_ripple, sig, k, dt, block, design=False)[0])
     c = rfit.theta[-2:]
     cov = rfit.cov[-2:, -2:]
     try:
