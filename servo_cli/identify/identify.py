@@ -38,7 +38,7 @@ PROBE_SAMPLES = 64
 DEFAULT_K_SAMPLES = 10
 #: Default speed below which the friction model is taken as invalid [m/s].
 DEFAULT_MIN_SPEED = 5e-4
-#: The residual-periodicity check (linear models) runs on the first this many filtered rows.
+#: The residual-periodicity check runs on the first this many filtered rows.
 KEEP_LIMIT = 50_000
 #: Warn when a 95 % interval's half-width exceeds this share of the value (b, a; friction: 2x).
 WIDE_INTERVAL = 0.1
@@ -243,8 +243,9 @@ class _Reader:
             return
         if len(rows.velocity):
             self.max_speed = max(self.max_speed, float(np.max(np.abs(rows.velocity))))
+        # The design matrix [acc, vel, H g...] (no vel: asymmetric), its used rows, not assembled.
         base = [rows.acc] + ([rows.vel] if self.model.has_velocity_column else [])
-        self.sums.add_rows(rows.time, self.block, base + [rows.columns], rows.uf, rows.used)  # design_matrix's rows
+        self.sums.add_rows(rows.time, self.block, base + [rows.columns], rows.uf, rows.used)
         if self.keep:
             if not self.required:  # the check needs only the first KEEP_LIMIT rows
                 rows = rows.head(KEEP_LIMIT - self.kept)

@@ -3,7 +3,11 @@
 For a fixed ``omega`` the ripple is linear in ``(A_r cos phi, A_r sin phi)``, the columns
 ``H sin(omega x)`` and ``H cos(omega x)``. ``omega`` is found by variable projection: the
 residual sum of squares of the whole fit (all other parameters refitted) is scanned over a grid
-of spatial frequencies, then minimised by golden section around the best grid point.
+of spatial frequencies, then minimised by golden section around the best grid point. The
+scan's sums (``X0^T R``, ``R^T R``, ``R^T y`` of the ripple columns ``R``) come for the whole
+grid from one pass over the samples in C++ (``_core.ripple_scan``: interval means of
+``exp(i omega x)`` in closed form, 64 frequencies side by side), the refits from them and the
+base columns' sums (batched); the golden section evaluates single frequencies the same way.
 
 Grid (unless given): from two periods over the travel, ``4 pi / (max x - min x)``, to the
 spatial Nyquist frequency of the motion, ``pi / (v_99 dt)`` (``v_99``: the 99th percentile of
