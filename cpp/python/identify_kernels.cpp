@@ -1,0 +1,328 @@
+// Bindings of identification_columns.hpp (servo_cli.identify's batch kernels): registered on
+// the `servo_cli._core` module by bind_identify_kernels (called from core.cpp).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <servo_uio/identification_columns.hpp>
+
+namespace py = pybind11;
+using servo_uio::FrictionColumns;
+
+namespace {
+
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using Ids = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
+using Mask = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+
+FrictionColumns columns_of(const std::string& kind, double stribeck_velocity, py::object ripple_omega) {
+  FrictionColumns c;
+  if (kind == "coulomb") {
+    c.kind = FrictionColumns::Kind::coulomb;
+  } else if (kind == "asymmetric") {
+    c.kind = FrictionColumns::Kind::asymmetric;
+  } else if (kind == "stribeck") {
+    c.kind = FrictionColumns::Kind::stribeck;
+    if (!(std::isfinite(stribeck_velocity) && stribeck_velocity > 0))
+      throw py::value_error("invalid parameter 'stribeck_velocity': must be finite and > 0");
+  } else {
+    throw py::value_error("kind must be 'coulomb', 'asymmetric' or 'stribeck'");
+  }
+  c.stribeck_velocity = stribeck_velocity;
+  if (!ripple_omega.is_none()) {
+    c.ripple = true;
+    c.ripple_omega = ripple_omega.cast<double>();
+  }
+  return c;
+}
+
+void check_scan(py::ssize_t n, const Ids& starts, double k, double dt, double omega0, double step) {
+  if (!(std::isfinite(omega0) && omega0 >= 0 && std::isfinite(step) && step >= 0))
+    throw py::value_error("ripple_scan: omega and step must be finite and >= 0");
+  const std::int64_t* ps = starts.data();
+  const py::ssize_t segments = starts.shape(0);
+  if (n > 0 && (segments == 0 || ps[0] != 0)) throw py::value_error("ripple_scan: the first segment starts at 0");
+  for (py::ssize_t s = 1; s < segments; ++s)
+    if (ps[s] <= ps[s - 1] || ps[s] >= n) throw py::value_error("ripple_scan: starts must be increasing, < len(x)");
+  servo_uio::DoublePoleChain<double>::Params fp{k, dt, servo_uio::DoublePoleChain<double>::Hold::zero};
+  const servo_uio::Status st = servo_uio::DoublePoleChain<double>::validate(fp);
+  if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+}
+
+// The filters of servo_cli.identify.filters.SignalFilters for one segment, in two passes per
+// chunk: `front` (position chain: s H x, s^2 H x; velocity estimate s/(k_v s+1)^2 x, k_v = dt;
+// voltage chain H u, held) over the new samples, `back` (the columns' chains H g, held; the
+// low-speed weight H 1(|v| < v_min), linear) over the rows ready. Each chain is a
+// DoublePoleChain stepped as DoublePoleFilter.run steps it: the same numbers, fewer outputs.
+class IdentificationChains {
+ public:
+  using Chain = servo_uio::DoublePoleChain<double>;
+  IdentificationChains(double k, double dt, int columns)
+      : pos_({k, dt, Chain::Hold::linear}), vel_({dt, dt, Chain::Hold::linear}), volt_({k, dt, Chain::Hold::zero}),
+        low_({k, dt, Chain::Hold::linear}),
+        cols_(static_cast<std::size_t>(columns), Chain({k, dt, Chain::Hold::zero})) {}
+
+  static void check(double k, double dt, int columns) {
+    if (columns < 1) throw py::value_error("columns must be >= 1");
+    for (const Chain::Params& p : {Chain::Params{k, dt, Chain::Hold::linear}, Chain::Params{dt, dt, Chain::Hold::linear}}) {
+      const servo_uio::Status st = Chain::validate(p);
+      if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+    }
+  }
+
+  void reset_position(double x0) {
+    pos_.reset(x0);
+    vel_.reset(x0);
+  }
+
+  void reset_columns(const Array& g0, double low0) {
+    if (g0.ndim() != 1 || g0.shape(0) != static_cast<py::ssize_t>(cols_.size()))
+      throw py::value_error("reset_columns: one value per column");
+    for (std::size_t j = 0; j < cols_.size(); ++j) cols_[j].reset(g0.data()[j]);
+    low_.reset(low0);
+  }
+
+  py::tuple front(const Array& x, const Array& u) {
+    if (x.ndim() != 1 || u.ndim() != 1 || x.shape(0) != u.shape(0)) throw py::value_error("front: x and u (N,)");
+    const py::ssize_t n = x.shape(0);
+    py::array_t<double> acc(n), vel(n), uf(n), vest(n);
+    const double* px = x.data();
+    const double* pu = u.data();
+    double *pa = acc.mutable_data(), *pv = vel.mutable_data(), *pf = uf.mutable_data(), *pe = vest.mutable_data();
+    {
+      py::gil_scoped_release release;
+      Chain pos = pos_, ve = vel_, vo = volt_;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        pos.step(px[i]);
+        pv[i] = pos.derivative();
+        pa[i] = pos.second_derivative();
+        ve.step(px[i]);
+        pe[i] = ve.derivative();
+        vo.step(pu[i]);
+        pf[i] = vo.second();
+      }
+      pos_ = pos;
+      vel_ = ve;
+      volt_ = vo;
+    }
+    return py::make_tuple(acc, vel, uf, vest);
+  }
+
+  py::tuple back(const Array& g, const Array& v, double min_speed) {
+    const py::ssize_t m = static_cast<py::ssize_t>(cols_.size());
+    if (g.ndim() != 2 || g.shape(1) != m || v.ndim() != 1 || v.shape(0) != g.shape(0))
+      throw py::value_error("back: g (N, columns) and v (N,)");
+    const py::ssize_t n = g.shape(0);
+    py::array_t<double> out({n, m}), w(n);
+    const double* pg = g.data();
+    const double* pv = v.data();
+    double* po = out.mutable_data();
+    double* pw = w.mutable_data();
+    {
+      py::gil_scoped_release release;
+      for (py::ssize_t j = 0; j < m; ++j) {
+        Chain c = cols_[static_cast<std::size_t>(j)];
+        for (py::ssize_t i = 0; i < n; ++i) {
+          c.step(pg[i * m + j]);
+          po[i * m + j] = c.second();
+        }
+        cols_[static_cast<std::size_t>(j)] = c;
+      }
+      Chain low = low_;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        low.step(std::fabs(pv[i]) < min_speed ? 1.0 : 0.0);
+        pw[i] = low.second();
+      }
+      low_ = low;
+    }
+    return py::make_tuple(out, w);
+  }
+
+ private:
+  Chain pos_, vel_, volt_, low_;
+  std::vector<Chain> cols_;
+};
+
+}  // namespace
+
+void bind_identify_kernels(py::module_& m) {
+  py::class_<IdentificationChains>(m, "IdentificationChains", R"pbdoc(The identification filters of one segment (SignalFilters).
+
+front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt);
+back(g, v, min_speed) over ready rows: (H g held per column, H 1(|v| < min_speed) linear).
+H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries across calls.)pbdoc")
+      .def(py::init([](double k, double dt, int columns) {
+             IdentificationChains::check(k, dt, columns);
+             return IdentificationChains(k, dt, columns);
+           }),
+           py::arg("k"), py::arg("dt"), py::arg("columns"))
+      .def("reset_position", &IdentificationChains::reset_position, py::arg("x0"),
+           "The position and velocity chains at rest at x0.")
+      .def("reset_columns", &IdentificationChains::reset_columns, py::arg("g0"), py::arg("low0"),
+           "The column chains at rest at g0 (one per column), the low-speed chain at low0.")
+      .def("front", &IdentificationChains::front, py::arg("x"), py::arg("u"),
+           "Filters new samples: returns (acc, vel, uf, v) = (s^2 H x, s H x, H u, s/(dt s+1)^2 x).")
+      .def("back", &IdentificationChains::back, py::arg("g"), py::arg("v"), py::arg("min_speed"),
+           "Filters ready rows: returns (H g (N, columns), H 1(|v| < min_speed)).");
+
+  m.def(
+      "friction_interval_means",
+      [](const std::string& kind, const Array& v, const Array& x, double stribeck_velocity, py::object ripple_omega) {
+        const FrictionColumns c = columns_of(kind, stribeck_velocity, ripple_omega);
+        if (v.ndim() != 1 || x.ndim() != 1 || v.shape(0) != x.shape(0) || v.shape(0) < 1)
+          throw py::value_error("v and x must be 1-D arrays of the same length >= 1");
+        const py::ssize_t n = v.shape(0) - 1;
+        py::array_t<double> out({n, static_cast<py::ssize_t>(c.count())});
+        const double* pv = v.data();
+        const double* px = x.data();
+        double* po = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          servo_uio::interval_means(c, pv, px, static_cast<std::size_t>(n), po);
+        }
+        return out;
+      },
+      py::arg("kind"), py::arg("v"), py::arg("x"), py::arg("stribeck_velocity") = 0.1,
+      py::arg("ripple_omega") = py::none(),
+      R"pbdoc(Means of a friction model's columns over the N intervals between N+1 samples (v, x linear).
+
+The columns of servo_cli.identify.models.FrictionModel.regressors (kind 'coulomb', 'asymmetric'
+or 'stribeck' with stribeck_velocity; ripple_omega adds sin/cos(omega x)); an interval where v
+changes sign is split at the crossing, each part by 3-point Gauss-Legendre. Returns (N, m).)pbdoc");
+
+  m.def(
+      "block_sums",
+      [](const Ids& ids, const Array& X, const Array& y) {
+        if (X.ndim() != 2 || ids.ndim() != 1 || y.ndim() != 1 || ids.shape(0) != X.shape(0) || y.shape(0) != X.shape(0))
+          throw py::value_error("block_sums: ids (N,), X (N, p) and y (N,)");
+        const std::size_t n = static_cast<std::size_t>(X.shape(0));
+        const int p = static_cast<int>(X.shape(1));
+        const std::int64_t* pi = ids.data();
+        for (std::size_t i = 1; i < n; ++i)
+          if (pi[i] < pi[i - 1]) throw py::value_error("block_sums: ids must be non-decreasing");
+        std::vector<double> xtx, xty, yty;
+        std::vector<std::int64_t> count;
+        std::size_t runs;
+        {
+          py::gil_scoped_release release;
+          runs = servo_uio::block_sums(pi, X.data(), y.data(), n, p, xtx, xty, yty, count);
+        }
+        const py::ssize_t b = static_cast<py::ssize_t>(runs), pp = p;
+        py::array_t<double> a({b, pp, pp}), c({b, pp}), d(b);
+        py::array_t<std::int64_t> e(b);
+        std::copy(xtx.begin(), xtx.end(), a.mutable_data());
+        std::copy(xty.begin(), xty.end(), c.mutable_data());
+        std::copy(yty.begin(), yty.end(), d.mutable_data());
+        std::copy(count.begin(), count.end(), e.mutable_data());
+        return py::make_tuple(a, c, d, e);
+      },
+      py::arg("ids"), py::arg("X"), py::arg("y"),
+      R"pbdoc(Normal equations of each run of equal consecutive ids (non-decreasing).
+
+Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pbdoc");
+
+  m.def(
+      "block_sums_rows",
+      [](const Array& time, double block, const py::list& parts, const Array& y, const Mask& used) {
+        const py::ssize_t n = time.shape(0);
+        if (time.ndim() != 1 || y.ndim() != 1 || used.ndim() != 1 || y.shape(0) != n || used.shape(0) != n)
+          throw py::value_error("block_sums_rows: time, y and used (N,)");
+        if (!(std::isfinite(block) && block > 0)) throw py::value_error("block_sums_rows: block must be finite and > 0");
+        std::vector<Array> keep;
+        std::vector<servo_uio::StridedColumn> cols;
+        for (const py::handle h : parts) {
+          Array a = Array::ensure(h);
+          if (!a || a.shape(0) != n || a.ndim() < 1 || a.ndim() > 2)
+            throw py::value_error("block_sums_rows: parts of shape (N,) or (N, m)");
+          const std::size_t width = a.ndim() == 2 ? static_cast<std::size_t>(a.shape(1)) : 1;
+          for (std::size_t j = 0; j < width; ++j) cols.push_back({a.data() + j, width});
+          keep.push_back(std::move(a));
+        }
+        if (cols.empty() || cols.size() > 16) throw py::value_error("block_sums_rows: 1 to 16 columns");
+        const int p = static_cast<int>(cols.size());
+        std::vector<double> xtx, xty, yty;
+        std::vector<std::int64_t> count, ids;
+        std::size_t runs;
+        {
+          py::gil_scoped_release release;
+          runs = servo_uio::block_sums_rows(time.data(), block, cols.data(), p, y.data(), used.data(),
+                                            static_cast<std::size_t>(n), xtx, xty, yty, count, ids);
+        }
+        const py::ssize_t b = static_cast<py::ssize_t>(runs), pp = p;
+        py::array_t<double> a({b, pp, pp}), c({b, pp}), d(b);
+        py::array_t<std::int64_t> e(b), f(b);
+        std::copy(xtx.begin(), xtx.end(), a.mutable_data());
+        std::copy(xty.begin(), xty.end(), c.mutable_data());
+        std::copy(yty.begin(), yty.end(), d.mutable_data());
+        std::copy(count.begin(), count.end(), e.mutable_data());
+        std::copy(ids.begin(), ids.end(), f.mutable_data());
+        return py::make_tuple(a, c, d, e, f);
+      },
+      py::arg("time"), py::arg("block"), py::arg("parts"), py::arg("y"), py::arg("used"),
+      R"pbdoc(block_sums of the used rows of the design matrix [parts...] (each (N,) or (N, m), not
+assembled), block ids floor(time / block). Returns (xtx, xty, yty, count, ids), one entry per run.)pbdoc");
+
+  m.def(
+      "ripple_scan",
+      [](const Array& x, const Ids& starts, const Mask& used, const Array& X0, const Array& y, double k, double dt,
+         double omega0, double step, py::ssize_t count) {
+        if (x.ndim() != 1 || used.ndim() != 1 || y.ndim() != 1 || X0.ndim() != 2 || starts.ndim() != 1)
+          throw py::value_error("ripple_scan: x, used, y, starts 1-D and X0 2-D");
+        const py::ssize_t n = x.shape(0);
+        if (used.shape(0) != n || y.shape(0) != n || X0.shape(0) != n)
+          throw py::value_error("ripple_scan: x, used, X0 and y must have the same length");
+        if (count < 0) throw py::value_error("ripple_scan: count must be >= 0");
+        check_scan(n, starts, k, dt, omega0, step);
+        const std::int64_t* ps = starts.data();
+        const py::ssize_t segments = starts.shape(0);
+        const py::ssize_t p = X0.shape(1);
+        py::array_t<double> xr({count, p, py::ssize_t(2)}), rr({count, py::ssize_t(3)}), ry({count, py::ssize_t(2)});
+        const double* px = x.data();
+        const std::uint8_t* pu = used.data();
+        const double* pX = X0.data();
+        const double* py_ = y.data();
+        double* o1 = xr.mutable_data();
+        double* o2 = rr.mutable_data();
+        double* o3 = ry.mutable_data();
+        {
+          py::gil_scoped_release release;
+          servo_uio::ripple_scan(px, static_cast<std::size_t>(n), ps, static_cast<std::size_t>(segments), pu, pX,
+                                 static_cast<int>(p), py_, k, dt, omega0, step, static_cast<std::size_t>(count), o1, o2, o3);
+        }
+        return py::make_tuple(xr, rr, ry);
+      },
+      py::arg("x"), py::arg("starts"), py::arg("used"), py::arg("X0"), py::arg("y"), py::arg("k"), py::arg("dt"),
+      py::arg("omega0"), py::arg("step"), py::arg("count"),
+      R"pbdoc(The residual-periodicity scan's sums for omega_j = omega0 + j step, j < count.
+
+R = H[interval means of (sin, cos)(omega x)] (x linear between samples, H = 1/(ks+1)^2 held,
+restarted at each segment start, `starts` ascending from 0); over the rows with `used`:
+returns (X0^T R (count, p, 2), (sum s^2, sum s c, sum c^2) (count, 3), R^T y (count, 2)).)pbdoc");
+
+  m.def(
+      "ripple_columns",
+      [](const Array& x, const Ids& starts, double k, double dt, double omega) {
+        if (x.ndim() != 1 || starts.ndim() != 1) throw py::value_error("ripple_columns: x and starts 1-D");
+        const py::ssize_t n = x.shape(0);
+        check_scan(n, starts, k, dt, omega, 0.0);
+        std::vector<std::uint8_t> none(static_cast<std::size_t>(n), 0);
+        py::array_t<double> out({n, py::ssize_t(2)});
+        double sums[3 + 2];
+        const double* px = x.data();
+        const std::int64_t* ps = starts.data();
+        const std::size_t segments = static_cast<std::size_t>(starts.shape(0));
+        double* po = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          servo_uio::ripple_scan(px, static_cast<std::size_t>(n), ps, segments,
+                                 none.data(), nullptr, 0, px, k, dt, omega, 0.0, 1, nullptr, sums, sums + 3, po);
+        }
+        return out;
+      },
+      py::arg("x"), py::arg("starts"), py::arg("k"), py::arg("dt"), py::arg("omega"),
+      R"pbdoc(The ripple columns of ripple_scan at one omega: (H sin-mean, H cos-mean), shape (N, 2).)pbdoc");
+}
