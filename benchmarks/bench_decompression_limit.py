@@ -12,7 +12,7 @@ Rows (Markdown, one run; the files' runs interleaved, medians of --repeat):
 
 Logs are written once into $BENCH_DIR (default /tmp/servo-uio-bench): `h1` (1 h, `/drive`,
 1.5 GB), `m1` (1 min), `d5` and `full5` (5 min, `/drive` only and all topics), `fleet/` (8
-copies of `d5`). Usage: python benchmarks/bench_decompression_limit.py [--repeat N] [--skip-fleet]
+copies of `d5`). Usage: python benchmarks/bench_decompression_limit.py [--repeat N] [--parts hour,full,fleet,rss]
 """
 from __future__ import annotations
 
@@ -77,18 +77,35 @@ def interleaved(fns: dict[str, callable], repeat: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--skip-fleet", action="store_true")
+    ap.add_argument("--skip-fleet", action="store_true", help="the same as leaving fleet out of --parts")
+    ap.add_argument("--parts", default="hour,full,fleet,rss", help="comma-separated: hour, full, fleet, rss")
     args = ap.parse_args()
     os.makedirs(BENCH_DIR, exist_ok=True)
     print(machine())
     print(f"load average before: {os.getloadavg()}")
 
-    # 1. the 1 h /drive log
+    parts = set(args.parts.split(","))
     hour = log("h1", 3600)
+    if "hour" in parts:
+        hour_rows(hour, args.repeat)
+    if "full" in parts:
+        full_rows(args.repeat)
+    if "fleet" in parts and not args.skip_fleet:
+        fleet_rows(args.repeat)
+    if "rss" in parts:
+        minute = log("m1", 60)
+        rss_min = peak_rss_mb(["servo-cli", "replay", minute, "-q", "--json"])
+        rss_hour = peak_rss_mb(["servo-cli", "replay", hour, "-q", "--json"])
+        print(f"\n| replay peak RSS | 1 min: {rss_min:.0f} MB | 1 h: {rss_hour:.0f} MB |")
+    print(f"load average after: {os.getloadavg()}")
+
+
+def hour_rows(hour: str, repeat: int) -> None:
+    """1. the 1 h /drive log"""
     n = 36_000_000
     replay = ["servo-cli", "replay", hour, "-q", "--json"]
     t = interleaved({"bare": lambda: bare_read(hour, ["/drive"])[0], "blocks": lambda: iter_blocks(hour, ["/drive"]),
-                     "replay": lambda: timed(replay)}, args.repeat)
+                     "replay": lambda: timed(replay)}, repeat)
     _, chunks, size = bare_read(hour, ["/drive"])
     print("\n| 1 h /drive log, 36M samples | time [s] | M samples/s | vs bare |\n| --- | ---: | ---: | ---: |")
     print(f"| bare read + zstd + CRC, one thread ({chunks} chunks, {size / 1e9:.2f} GB decompressed) "
@@ -98,7 +115,9 @@ def main() -> None:
     print(f"| `{' '.join(replay[:2])} h1.mcap -q --json` (4 estimators, end to end) | {t['replay']:.2f} | "
           f"{n / t['replay'] / 1e6:.1f} | {t['replay'] / t['bare']:.2f} |")
 
-    # 2. /drive from a full simulation log
+
+def full_rows(repeat: int) -> None:
+    """2. /drive from a full simulation log"""
     d5, full5 = log("d5", 300), log("full5", 300, None)
     n5 = 3_000_000
     fns = {
@@ -109,7 +128,7 @@ def main() -> None:
         "read-full5": lambda: bare_read(full5, ["/drive"])[0],
         "read-full5-truth": lambda: bare_read(full5, ["/drive", "/truth/force"])[0],
     }
-    t = interleaved(fns, args.repeat)
+    t = interleaved(fns, repeat)
     print("\n| 5 min log (3M samples) | replay end to end | % of /drive-only | bare read [s] |\n"
           "| --- | ---: | ---: | ---: |")
     print(f"| /drive only ({os.path.getsize(d5) / 1e9:.2f} GB) | {n5 / t['d5'] / 1e6:.2f} M/s | 100 % | "
@@ -119,40 +138,35 @@ def main() -> None:
     print(f"| all topics, `--truth none` | {n5 / t['full5-none'] / 1e6:.2f} M/s | "
           f"{100 * t['d5'] / t['full5-none']:.0f} % | {t['read-full5']:.3f} |")
 
-    # 3. eight logs on 1 and 2 workers
-    if not args.skip_fleet:
-        fleet = os.path.join(BENCH_DIR, "fleet")
-        os.makedirs(fleet, exist_ok=True)
-        for i in range(8):
-            dst = os.path.join(fleet, f"log{i}.mcap")
-            if not os.path.exists(dst):
-                shutil.copyfile(d5, dst)
-        pattern = os.path.join(fleet, "*.mcap")
-        assert len(glob.glob(pattern)) == 8
-        fns = {}
-        for backend in ("processes", "dask"):
-            for w in (1, 2):
-                cmd = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", str(w), "--backend", backend]
-                fns[(backend, w)] = (lambda c=cmd: timed(c))
-        one_core = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", "1", "--backend", "processes"]
-        fns[("processes-1core", 1)] = lambda: timed(one_core, {"SERVO_UIO_TASK_CORES": "1"})
-        t = interleaved(fns, args.repeat)
-        print("\n| 8 logs of 5 min (24M samples), one command | 1 worker [s] | 2 workers [s] | speed-up |\n"
-              "| --- | ---: | ---: | ---: |")
-        for backend in ("processes", "dask"):
-            one, two = t[(backend, 1)], t[(backend, 2)]
-            print(f"| `--backend {backend}` (1 worker: its read-ahead thread on the second core) | {one:.2f} | "
-                  f"{two:.2f} | {one / two:.2f}x |")
-        one = t[("processes-1core", 1)]
-        print(f"| `--backend processes`, 1 worker on one core (`SERVO_UIO_TASK_CORES=1`) | {one:.2f} | "
-              f"{t[('processes', 2)]:.2f} | {one / t[('processes', 2)]:.2f}x |")
 
-    # 4. memory
-    minute = log("m1", 60)
-    rss_min = peak_rss_mb(["servo-cli", "replay", minute, "-q", "--json"])
-    rss_hour = peak_rss_mb(["servo-cli", "replay", hour, "-q", "--json"])
-    print(f"\n| replay peak RSS | 1 min: {rss_min:.0f} MB | 1 h: {rss_hour:.0f} MB |")
-    print(f"load average after: {os.getloadavg()}")
+def fleet_rows(repeat: int) -> None:
+    """3. eight logs on 1 and 2 workers"""
+    d5 = log("d5", 300)
+    fleet = os.path.join(BENCH_DIR, "fleet")
+    os.makedirs(fleet, exist_ok=True)
+    for i in range(8):
+        dst = os.path.join(fleet, f"log{i}.mcap")
+        if not os.path.exists(dst):
+            shutil.copyfile(d5, dst)
+    pattern = os.path.join(fleet, "*.mcap")
+    assert len(glob.glob(pattern)) == 8
+    fns = {}
+    for backend in ("processes", "dask"):
+        for w in (1, 2):
+            cmd = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", str(w), "--backend", backend]
+            fns[(backend, w)] = (lambda c=cmd: timed(c))
+    one_core = ["servo-cli", "replay", pattern, "-q", "--json", "--workers", "1", "--backend", "processes"]
+    fns[("processes-1core", 1)] = lambda: timed(one_core, {"SERVO_UIO_TASK_CORES": "1"})
+    t = interleaved(fns, repeat)
+    print("\n| 8 logs of 5 min (24M samples), one command | 1 worker [s] | 2 workers [s] | speed-up |\n"
+          "| --- | ---: | ---: | ---: |")
+    for backend in ("processes", "dask"):
+        one, two = t[(backend, 1)], t[(backend, 2)]
+        print(f"| `--backend {backend}` (1 worker: its read-ahead thread on the second core) | {one:.2f} | "
+              f"{two:.2f} | {one / two:.2f}x |")
+    one = t[("processes-1core", 1)]
+    print(f"| `--backend processes`, 1 worker on one core (`SERVO_UIO_TASK_CORES=1`) | {one:.2f} | "
+          f"{t[('processes', 2)]:.2f} | {one / t[('processes', 2)]:.2f}x |")
 
 
 if __name__ == "__main__":

@@ -88,6 +88,8 @@ def test_local_workers_get_their_share_of_the_cores(backend, monkeypatch):
     monkeypatch.setattr(parallel, "default_workers", lambda: 4)  # the parent's view; forked workers keep it
     results, _ = run_tasks(cores_and_prefetch, list(range(4)), ParallelOptions(workers=2, backend=backend))
     assert results == [2, 2, 2, 2]  # set in each worker by the pool (spawned ones included)
+    monkeypatch.setenv(parallel.TASK_CORES_ENV, "1")  # the user's setting is divided too
+    assert run_tasks(cores_and_prefetch, [0, 1], ParallelOptions(workers=1, backend=backend))[0] == [1, 1]
 
 
 def test_task_cores_and_the_readers_default(monkeypatch, tmp_path):

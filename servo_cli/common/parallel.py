@@ -106,7 +106,7 @@ def default_workers() -> int:
 
 
 #: Environment variable: the cores one task (one replay, one identify) may use. Local pools set
-#: it in their workers (the machine's cores / the workers); readers start their read-ahead
+#: it in their workers (this process's cores / the workers); readers start their read-ahead
 #: thread only with two or more (:func:`task_cores`). Unset: all of this process's CPUs.
 TASK_CORES_ENV = "SERVO_UIO_TASK_CORES"
 
@@ -127,7 +127,9 @@ def _set_task_cores(cores: int) -> None:
 
 
 def _local_share(workers: int) -> int:
-    return max(1, default_workers() // max(1, workers))
+    """Each local worker's cores: this process's (:func:`task_cores`, so a
+    ``SERVO_UIO_TASK_CORES`` set by the user is divided too) over the workers."""
+    return max(1, task_cores() // max(1, workers))
 
 
 def resolve_backend(options: ParallelOptions) -> str:
