@@ -205,7 +205,7 @@ inline std::size_t block_sums_rows(const double* time, double block, const Strid
 ///
 /// The frequencies are taken in blocks of 64 (the chains' states and the sums of a block stay
 /// in L1). Per sample and block, exp(i omega x) of the block's first frequency and exp(i step x)
-/// come from std::cos/std::sin, the block's 64 phases from products of 8 powers of each (error
+/// come from the cosine and sine of the standard library, the block's 64 phases from products of 8 powers of each (error
 /// ~1e-14). An interval's mean of exp(i omega x) is (e^{i p1} - e^{i p0}) / (i omega dx), or
 /// e^{i mid} = e^{i p1} e^{-i d/2} (to d^2/8) where |d| = |omega dx| < 1e-6.
 SERVO_UIO_SCAN_CLONES inline void ripple_scan(const double* x, std::size_t n, const std::int64_t* starts, std::size_t segments,
