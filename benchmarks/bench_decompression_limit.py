@@ -21,19 +21,9 @@ import glob
 import os
 import shutil
 import statistics
-import sys
 import time
 
-from common import BENCH_DIR, machine, peak_rss_mb, run
-
-
-def log(name: str, seconds: float, topics: str | None = "drive") -> str:
-    path = os.path.join(BENCH_DIR, f"{name}.mcap")
-    if not os.path.exists(path):
-        print(f"writing {path} ({seconds:g} s of 10 kHz log, topics {topics or 'all'}) ...", file=sys.stderr)
-        extra = ["--log-topics", topics] if topics else []
-        run(["servo-cli", "simulate", "--scenario", "drive-10khz", "--duration", str(seconds), *extra, "-o", path, "-q"])
-    return path
+from common import BENCH_DIR, machine, peak_rss_mb, run, simulated_log
 
 
 def bare_read(path: str, topics: list[str]) -> tuple[float, int, int]:
@@ -85,7 +75,7 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()}")
 
     parts = set(args.parts.split(","))
-    hour = log("h1", 3600)
+    hour = simulated_log("h1", 3600)
     if "hour" in parts:
         hour_rows(hour, args.repeat)
     if "full" in parts:
@@ -93,7 +83,7 @@ def main() -> None:
     if "fleet" in parts and not args.skip_fleet:
         fleet_rows(args.repeat)
     if "rss" in parts:
-        minute = log("m1", 60)
+        minute = simulated_log("m1", 60)
         rss_min = peak_rss_mb(["servo-cli", "replay", minute, "-q", "--json"])
         rss_hour = peak_rss_mb(["servo-cli", "replay", hour, "-q", "--json"])
         print(f"\n| replay peak RSS | 1 min: {rss_min:.0f} MB | 1 h: {rss_hour:.0f} MB |")
@@ -118,7 +108,7 @@ def hour_rows(hour: str, repeat: int) -> None:
 
 def full_rows(repeat: int) -> None:
     """2. /drive from a full simulation log"""
-    d5, full5 = log("d5", 300), log("full5", 300, None)
+    d5, full5 = simulated_log("d5", 300), simulated_log("full5", 300, None)
     n5 = 3_000_000
     fns = {
         "d5": lambda: timed(["servo-cli", "replay", d5, "-q", "--json"]),
@@ -141,7 +131,7 @@ def full_rows(repeat: int) -> None:
 
 def fleet_rows(repeat: int) -> None:
     """3. eight logs on 1 and 2 workers"""
-    d5 = log("d5", 300)
+    d5 = simulated_log("d5", 300)
     fleet = os.path.join(BENCH_DIR, "fleet")
     os.makedirs(fleet, exist_ok=True)
     for i in range(8):

@@ -14,19 +14,10 @@ import os
 import sys
 import time
 
-from common import BENCH_DIR, machine, median_time, peak_rss_mb, run
+from common import BENCH_DIR, machine, median_time, peak_rss_mb, run, simulated_log
 
 os.makedirs(BENCH_DIR, exist_ok=True)
 HOUR = "--no-hour" not in sys.argv
-
-
-def log(name: str, seconds: float) -> str:
-    path = os.path.join(BENCH_DIR, f"{name}.mcap")
-    if not os.path.exists(path):
-        print(f"writing {path} ({seconds:g} s of 10 kHz log) ...", file=sys.stderr)
-        run(["servo-cli", "simulate", "--scenario", "drive-10khz", "--duration", str(seconds), "--log-topics", "drive",
-             "-o", path, "-q"])
-    return path
 
 
 def command(path: str, args: list[str]) -> list[str]:
@@ -52,7 +43,7 @@ def check_share(path: str) -> None:
           f"check {with_check - without:.2f} s |")
 
 
-minute = log("m1", 60)
+minute = simulated_log("m1", 60)
 n_min = 600_000
 run(command(minute, []))  # page cache
 print("| what | rate | wall | memory |")
@@ -63,7 +54,7 @@ row("1 min", minute, n_min, ["--friction", "stribeck"], 3)
 row("1 min", minute, n_min, ["--ripple"], 3)
 check_share(minute)
 if HOUR:
-    hour = log("h1", 3600)
+    hour = simulated_log("h1", 3600)
     n_hour = 36_000_000
     size = f"{os.path.getsize(hour) / 1e9:.2f} GB"
     row(f"1 h of 10 kHz log (36M samples, {size})", hour, n_hour, [], 3)

@@ -21,7 +21,7 @@ import subprocess
 import sys
 import time
 
-from common import BENCH_DIR, machine, median_time, run
+from common import machine, median_time, simulated_log
 
 CACHES = [("readahead", 1 << 20), ("readahead", 4 << 20), ("readahead", 8 << 20), ("readahead", 16 << 20),
           ("none", 1 << 20), ("blockcache", 4 << 20), ("background", 4 << 20), ("bytes", 4 << 20)]
@@ -34,12 +34,7 @@ def free_port() -> int:
 
 
 def drive_log(seconds: float) -> str:
-    os.makedirs(BENCH_DIR, exist_ok=True)
-    path = os.path.join(BENCH_DIR, f"remote_{seconds:g}s.mcap")
-    if not os.path.exists(path):
-        run(["servo-cli", "simulate", "--scenario", "drive-10khz", "--duration", str(seconds), "--log-topics", "drive",
-             "-o", path, "-q"])
-    return path
+    return simulated_log(f"remote_{seconds:g}s", seconds)
 
 
 def start_moto() -> tuple[subprocess.Popen, str]:

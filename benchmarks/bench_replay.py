@@ -13,19 +13,10 @@ import struct
 import sys
 import time
 
-from common import BENCH_DIR, machine, median_time, peak_rss_mb, run
+from common import BENCH_DIR, machine, median_time, peak_rss_mb, run, simulated_log
 
 os.makedirs(BENCH_DIR, exist_ok=True)
 HOUR = "--no-hour" not in sys.argv
-
-
-def log(name: str, seconds: float) -> str:
-    path = os.path.join(BENCH_DIR, f"{name}.mcap")
-    if not os.path.exists(path):
-        print(f"writing {path} ({seconds:g} s of 10 kHz log) ...", file=sys.stderr)
-        run(["servo-cli", "simulate", "--scenario", "drive-10khz", "--duration", str(seconds), "--log-topics", "drive",
-             "-o", path, "-q"])
-    return path
 
 
 def replay_rate(path: str, samples: int, repeat: int) -> float:
@@ -69,7 +60,7 @@ def json_log(src: str) -> str:
     return path
 
 
-minute = log("m1", 60)
+minute = simulated_log("m1", 60)
 n_min = 600_000
 rate_min = replay_rate(minute, n_min, 5)
 n_mcap, t_mcap = mcap_message_by_message(minute)
@@ -84,7 +75,7 @@ print(f"| replay, general path (JSON messages), 1 min | {n_min / t_json / 1e6:.3
 rss_min = peak_rss_mb(["servo-cli", "replay", minute, "-q", "--json"])
 print(f"| replay peak RSS, 1 min | {rss_min:.0f} MB |")
 if HOUR:
-    hour = log("h1", 3600)
+    hour = simulated_log("h1", 3600)
     n_hour = 36_000_000
     rate_hour = replay_rate(hour, n_hour, 3)
     rss_hour = peak_rss_mb(["servo-cli", "replay", hour, "-q", "--json"])

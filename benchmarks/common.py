@@ -5,6 +5,7 @@ import os
 import platform
 import statistics
 import subprocess
+import sys
 import time
 
 BENCH_DIR = os.environ.get("BENCH_DIR", "/tmp/servo-uio-bench")
@@ -31,6 +32,18 @@ def machine() -> str:
     except OSError:
         pass
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()} {platform.release()}"
+
+
+def simulated_log(name: str, seconds: float, topics: str | None = "drive") -> str:
+    """``$BENCH_DIR/NAME.mcap``: ``seconds`` of the drive-10khz scenario (``--log-topics topics``;
+    None: every topic), written once and reused."""
+    os.makedirs(BENCH_DIR, exist_ok=True)
+    path = os.path.join(BENCH_DIR, f"{name}.mcap")
+    if not os.path.exists(path):
+        print(f"writing {path} ({seconds:g} s of 10 kHz log, topics {topics or 'all'}) ...", file=sys.stderr)
+        extra = ["--log-topics", topics] if topics else []
+        run(["servo-cli", "simulate", "--scenario", "drive-10khz", "--duration", str(seconds), *extra, "-o", path, "-q"])
+    return path
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:

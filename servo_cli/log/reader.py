@@ -41,15 +41,9 @@ TIME_KEY = "log_time"
 #: Statistics of a log (the MCAP Statistics record).
 LogStatistics = StatisticsRecord
 
-# Message record up to its payload: prefix, channel_id, sequence, log_time, publish_time.
-_MESSAGE_HEAD = np.dtype(
-    {
-        "names": ["op", "len", "channel", "sequence", "log_time", "publish_time"],
-        "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
-        "offsets": [0, 1, 9, 11, 15, 23],
-        "itemsize": 31,
-    }
-)
+# Message record up to its payload: prefix, channel_id, sequence, log_time, publish_time (the
+# layout _core.message_heads reads).
+_MESSAGE_HEAD_SIZE = 31
 
 
 @dataclass
@@ -713,7 +707,7 @@ def _head_error(status: int, data: np.ndarray, offsets: np.ndarray, at: int, cid
     """The words for a :func:`_core.message_heads` status (the first bad message ``at``)."""
     if status == 1:
         o = int(offsets[at])
-        return (f"a {_MESSAGE_HEAD.itemsize}-byte item at offset {o} runs past the {data.shape[0]}-byte buffer")
+        return (f"a {_MESSAGE_HEAD_SIZE}-byte item at offset {o} runs past the {data.shape[0]}-byte buffer")
     if status == 2:
         return f"message index points at a record that is not a Message on channel {cid}"
     if status == 3:

@@ -652,7 +652,7 @@ class _Run:
         self.irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
         cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
         self.gaps += [Gap((int(t[c]) - self.t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
-        return cuts, self._intervals(d, ratio, np.ones(len(t), bool) if good is None else good, cuts)
+        return cuts, self._intervals(d, ratio, good, cuts)
 
     def _intervals(self, d, ratio, good, cuts) -> np.ndarray | None:
         """None (the fixed-dt path) when every interval that steps an estimator is regular;
@@ -660,7 +660,8 @@ class _Run:
         bad span: the estimator starts at rest there, so that interval carries no motion)."""
         restart = np.zeros(len(d), bool)
         restart[cuts] = True
-        restart[1:] |= ~good[:-1]
+        if good is not None:  # None: every sample usable
+            restart[1:] |= ~good[:-1]
         if self.in_bad or self.last_t is None:
             restart[0] = True
         if not self.per_interval and bool(np.all((np.abs(ratio - 1) <= REGULAR_TOLERANCE) | restart)):
