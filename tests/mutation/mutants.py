@@ -563,3 +563,35 @@ MUTANTS += [
     m("py-velocity-forward-interval", P, "raw = np.diff(x, prepend=self.last_x) / d", "raw = np.diff(x, append=x[-1]) / d",
       "per-interval path: forward instead of backward difference (twin of py-velocity-forward)", pytest=PY_INT + PY_REPLAY),
 ]
+P = "servo_cli/replay/pipeline.py"
+PY_BAD = PY_INT + PY_REPLAY + ["tests/reliability"]
+MUTANTS += [  # issue 15: the clean-block shortcuts of _Run.process and the truth slice
+    m("run-regular-shortcut-tolerance", P,
+      "if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE",
+      "if abs(lo - 1) <= 1.5 * REGULAR_TOLERANCE and abs(hi - 1) <= 1.5 * REGULAR_TOLERANCE",
+      "fixed-dt shortcut with a 1.5x wider regularity tolerance", pytest=PY_BAD),
+    m("run-regular-shortcut-lo-only", P,
+      "abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE", "abs(lo - 1) <= REGULAR_TOLERANCE",
+      "fixed-dt shortcut from the shortest interval alone", pytest=PY_BAD),
+    m("run-good-limit", P, "if float(np.abs(x).max()) <= opts.max_position and",
+      "if float(np.abs(x).max()) <= 1.01 * opts.max_position and", "clean-block shortcut with the position limit +1 %",
+      pytest=PY_BAD),
+    m("run-good-voltage", P, " and float(np.abs(u).max()) <= opts.max_voltage:", ":",
+      "clean-block shortcut ignores the voltage", pytest=PY_BAD),
+    m("run-first-interval", P, "else int(t[0]) - self.last_t", "else int(t[0]) - self.last_t + 1000",
+      "the interval from the previous block 1 us long", pytest=PY_BAD),
+    m("run-late-block-start", P, "(self.last_t is not None and int(t[0]) <= self.last_t) or ", "",
+      "a block starting at or before the last time is not checked", pytest=PY_BAD),
+    m("run-restart-after-bad", P,
+      "        if good is not None:  # None: every sample usable\n            restart[1:] |= ~good[:-1]", "        pass",
+      "per-interval path: no restart interval after a bad span", pytest=PY_BAD),
+    m("metrics-whole-count", P, "self.n += len(w) if whole else int(w.sum())",
+      "self.n += len(w) + 1 if whole else int(w.sum())", "metrics of a whole block count one sample more", pytest=PY_BAD),
+    m("truth-slice-shift", P, "out = self._truth_v[:n].copy()", "out = self._truth_v[1:n + 1].copy()",
+      "truth at the same times taken one sample late", pytest=PY_BAD),
+    m("truth-slice-not-advanced", P,
+      "self._truth_t, self._truth_v = self._truth_t[n:], self._truth_v[n:]\n            return out", "return out",
+      "truth buffer not advanced after the slice", pytest=PY_BAD,
+      equivalent="the next block's first time then differs from the buffer's, so the searchsorted path runs and "
+                 "trims the buffer itself: the same truth values, only slower"),
+]
