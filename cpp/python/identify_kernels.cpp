@@ -3,6 +3,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -58,12 +59,25 @@ void check_scan(py::ssize_t n, const Ids& starts, double k, double dt, double om
 // voltage chain H u, held) over the new samples, `back` (the columns' chains H g, held; the
 // low-speed weight H 1(|v| < v_min), linear) over the rows ready. Each chain is a
 // DoublePoleChain stepped as DoublePoleFilter.run steps it: the same numbers, fewer outputs.
+// With `intervals` (the interval ending at each sample [s]), every chain steps over each
+// sample's own interval (DoublePoleChain::discretise per sample: irregular sampling).
+//
+// The position chain's outputs carry the first-order hold's curvature correction: between
+// samples the position is not linear (with the voltage held, x'' is nearly constant over an
+// interval h) and the linear interpolant exceeds it by e = x'' tau (h - tau)/2, of mean
+// h^2 x''/12. The chain's states y1, y2 are exact for the interpolant, so they exceed those of x
+// by dy = (H1, H2)[e]; s^2 H x = (x_n - 2 y1 + y2)/k^2 takes the sample x_n itself, where e = 0,
+// so it is off by -(2 dy1 - dy2)/k^2: about -(h/k)^2/12 of the acceleration (+0.08 % on b at
+// k = 10 h, whatever h). The correction chain (held, constant k) filters e's mean
+// (h^2/12) x'' with x'' taken as the column s^2 H x itself (its low-frequency value, to second
+// order), and acc += (2 c1 - c2)/k^2, vel -= (c1 - c2)/k.
 class IdentificationChains {
  public:
   using Chain = servo_uio::DoublePoleChain<double>;
   IdentificationChains(double k, double dt, int columns)
-      : pos_({k, dt, Chain::Hold::linear}), vel_({dt, dt, Chain::Hold::linear}), volt_({k, dt, Chain::Hold::zero}),
-        low_({k, dt, Chain::Hold::linear}),
+      : k_(k), kv_(dt), dt_(dt), pos_({k, dt, Chain::Hold::linear}), vel_({dt, dt, Chain::Hold::linear}),
+        volt_({k, dt, Chain::Hold::zero}), curv_({k, dt, Chain::Hold::zero}), low_({k, dt, Chain::Hold::linear}),
+        strict_({k, dt, Chain::Hold::linear}),
         cols_(static_cast<std::size_t>(columns), Chain({k, dt, Chain::Hold::zero})) {}
 
   static void check(double k, double dt, int columns) {
@@ -77,6 +91,7 @@ class IdentificationChains {
   void reset_position(double x0) {
     pos_.reset(x0);
     vel_.reset(x0);
+    curv_.reset(0.0);
   }
 
   void reset_columns(const Array& g0, double low0) {
@@ -84,66 +99,138 @@ class IdentificationChains {
       throw py::value_error("reset_columns: one value per column");
     for (std::size_t j = 0; j < cols_.size(); ++j) cols_[j].reset(g0.data()[j]);
     low_.reset(low0);
+    strict_.reset(low0);
   }
 
-  py::tuple front(const Array& x, const Array& u) {
+  py::tuple front(const Array& x, const Array& u, const py::object& intervals) {
     if (x.ndim() != 1 || u.ndim() != 1 || x.shape(0) != u.shape(0)) throw py::value_error("front: x and u (N,)");
     const py::ssize_t n = x.shape(0);
+    const Array d = checked_intervals(intervals, n, std::min(k_, kv_), "front");
     py::array_t<double> acc(n), vel(n), uf(n), vest(n);
     const double* px = x.data();
     const double* pu = u.data();
+    const double* pd = intervals.is_none() ? nullptr : d.data();
     double *pa = acc.mutable_data(), *pv = vel.mutable_data(), *pf = uf.mutable_data(), *pe = vest.mutable_data();
     {
       py::gil_scoped_release release;
-      Chain pos = pos_, ve = vel_, vo = volt_;
+      Chain pos = pos_, ve = vel_, vo = volt_, cu = curv_;
+      Chain::Interval lin, held, vlin, vheld;
+      const double inv_k2 = 1.0 / (k_ * k_), inv_k = 1.0 / k_, fixed_curv = dt_ * dt_ / 12.0;
       for (py::ssize_t i = 0; i < n; ++i) {
-        pos.step(px[i]);
-        pv[i] = pos.derivative();
-        pa[i] = pos.second_derivative();
-        ve.step(px[i]);
+        double a, curv;
+        if (pd != nullptr) {
+          Chain::discretise(k_, pd[i], lin, held);
+          Chain::discretise(kv_, pd[i], vlin, vheld);
+          pos.step(px[i], lin);
+          ve.step(px[i], vlin);
+          vo.step(pu[i], held);
+          a = pos.second_derivative();
+          curv = pd[i] * pd[i] / 12.0;
+          cu.step(curv * a, held);
+        } else {
+          pos.step(px[i]);
+          ve.step(px[i]);
+          vo.step(pu[i]);
+          a = pos.second_derivative();
+          cu.step(fixed_curv * a);
+        }
+        pv[i] = pos.derivative() - (cu.first() - cu.second()) * inv_k;
+        pa[i] = a + (2.0 * cu.first() - cu.second()) * inv_k2;
         pe[i] = ve.derivative();
-        vo.step(pu[i]);
         pf[i] = vo.second();
       }
       pos_ = pos;
       vel_ = ve;
       volt_ = vo;
+      curv_ = cu;
     }
     return py::make_tuple(acc, vel, uf, vest);
   }
 
-  py::tuple back(const Array& g, const Array& v, double min_speed) {
+  // The columns' chains and the low-speed weight; with `strict_min_speed`, a second weight
+  // H 1(|v| < strict_min_speed) (the stricter selection of the sensitivity check).
+  py::tuple back(const Array& g, const Array& v, double min_speed, const py::object& intervals,
+                 const py::object& strict_min_speed) {
     const py::ssize_t m = static_cast<py::ssize_t>(cols_.size());
     if (g.ndim() != 2 || g.shape(1) != m || v.ndim() != 1 || v.shape(0) != g.shape(0))
       throw py::value_error("back: g (N, columns) and v (N,)");
     const py::ssize_t n = g.shape(0);
-    py::array_t<double> out({n, m}), w(n);
+    const Array d = checked_intervals(intervals, n, k_, "back");
+    const bool strict = !strict_min_speed.is_none();
+    const double min_strict = strict ? strict_min_speed.cast<double>() : 0.0;
+    py::array_t<double> out({n, m}), w(n), ws(strict ? n : 0);
     const double* pg = g.data();
     const double* pv = v.data();
+    const double* pd = intervals.is_none() ? nullptr : d.data();
     double* po = out.mutable_data();
     double* pw = w.mutable_data();
+    double* pws = ws.mutable_data();
     {
       py::gil_scoped_release release;
-      for (py::ssize_t j = 0; j < m; ++j) {
-        Chain c = cols_[static_cast<std::size_t>(j)];
+      if (strict) {
+        Chain::Interval lin, held;
         for (py::ssize_t i = 0; i < n; ++i) {
-          c.step(pg[i * m + j]);
-          po[i * m + j] = c.second();
+          if (pd != nullptr) {
+            Chain::discretise(k_, pd[i], lin, held);
+            strict_.step(std::fabs(pv[i]) < min_strict ? 1.0 : 0.0, lin);
+          } else {
+            strict_.step(std::fabs(pv[i]) < min_strict ? 1.0 : 0.0);
+          }
+          pws[i] = strict_.second();
         }
-        cols_[static_cast<std::size_t>(j)] = c;
       }
-      Chain low = low_;
-      for (py::ssize_t i = 0; i < n; ++i) {
-        low.step(std::fabs(pv[i]) < min_speed ? 1.0 : 0.0);
-        pw[i] = low.second();
+      if (pd == nullptr) {
+        for (py::ssize_t j = 0; j < m; ++j) {
+          Chain c = cols_[static_cast<std::size_t>(j)];
+          for (py::ssize_t i = 0; i < n; ++i) {
+            c.step(pg[i * m + j]);
+            po[i * m + j] = c.second();
+          }
+          cols_[static_cast<std::size_t>(j)] = c;
+        }
+        Chain low = low_;
+        for (py::ssize_t i = 0; i < n; ++i) {
+          low.step(std::fabs(pv[i]) < min_speed ? 1.0 : 0.0);
+          pw[i] = low.second();
+        }
+        low_ = low;
+      } else {  // per interval: one discretisation per row, for every chain
+        Chain::Interval lin, held;
+        for (py::ssize_t i = 0; i < n; ++i) {
+          Chain::discretise(k_, pd[i], lin, held);
+          for (py::ssize_t j = 0; j < m; ++j) {
+            Chain& c = cols_[static_cast<std::size_t>(j)];
+            c.step(pg[i * m + j], held);
+            po[i * m + j] = c.second();
+          }
+          low_.step(std::fabs(pv[i]) < min_speed ? 1.0 : 0.0, lin);
+          pw[i] = low_.second();
+        }
       }
-      low_ = low;
     }
+    if (strict) return py::make_tuple(out, w, ws);
     return py::make_tuple(out, w);
   }
 
  private:
-  Chain pos_, vel_, volt_, low_;
+  // The intervals as an array of n values, each accepted by every chain of constant <= limit
+  // (an empty array when None).
+  static Array checked_intervals(const py::object& intervals, py::ssize_t n, double limit, const char* where) {
+    if (intervals.is_none()) return Array(0);
+    Array d = intervals.cast<Array>();
+    if (d.ndim() != 1 || d.shape(0) != n)
+      throw py::value_error(std::string(where) + ": intervals must be (N,), one per sample");
+    const double* pd = d.data();
+    for (py::ssize_t i = 0; i < n; ++i)
+      if (!Chain::interval_ok(limit, pd[i]))
+        throw py::value_error(std::string(where) + ": intervals must be finite, > 0 and <= " +
+                              std::to_string(Chain::kMaxIntervalRatio) + " x the shortest filter constant " +
+                              std::to_string(limit) + " s (got " + std::to_string(pd[i]) + " s)");
+    return d;
+  }
+
+  double k_, kv_, dt_;
+  Chain pos_, vel_, volt_, curv_, low_, strict_;
   std::vector<Chain> cols_;
 };
 
@@ -152,7 +239,8 @@ class IdentificationChains {
 void bind_identify_kernels(py::module_& m) {
   py::class_<IdentificationChains>(m, "IdentificationChains", R"pbdoc(The identification filters of one segment (SignalFilters).
 
-front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt);
+front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt), the
+position chain's outputs with the first-order hold's curvature correction;
 back(g, v, min_speed) over ready rows: (H g held per column, H 1(|v| < min_speed) linear).
 H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries across calls.)pbdoc")
       .def(py::init([](double k, double dt, int columns) {
@@ -164,10 +252,14 @@ H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries ac
            "The position and velocity chains at rest at x0.")
       .def("reset_columns", &IdentificationChains::reset_columns, py::arg("g0"), py::arg("low0"),
            "The column chains at rest at g0 (one per column), the low-speed chain at low0.")
-      .def("front", &IdentificationChains::front, py::arg("x"), py::arg("u"),
-           "Filters new samples: returns (acc, vel, uf, v) = (s^2 H x, s H x, H u, s/(dt s+1)^2 x).")
+      .def("front", &IdentificationChains::front, py::arg("x"), py::arg("u"), py::arg("intervals") = py::none(),
+           "Filters new samples: returns (acc, vel, uf, v) = (s^2 H x, s H x, H u, s/(dt s+1)^2 x). "
+           "intervals: None (every interval dt) or the interval ending at each sample [s] (irregular "
+           "sampling, each <= 2 dt).")
       .def("back", &IdentificationChains::back, py::arg("g"), py::arg("v"), py::arg("min_speed"),
-           "Filters ready rows: returns (H g (N, columns), H 1(|v| < min_speed)).");
+           py::arg("intervals") = py::none(), py::arg("strict_min_speed") = py::none(),
+           "Filters ready rows: returns (H g (N, columns), H 1(|v| < min_speed)), and with "
+           "strict_min_speed also H 1(|v| < strict_min_speed); intervals as for front (each <= 2 k).");
 
   m.def(
       "friction_interval_means",

@@ -49,7 +49,12 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--ripple", is_flag=True, help="Add the force ripple A_r sin(omega x + phi), omega found from the data.")
 @click.option("--validate", "validate", multiple=True, type=click.Path(), metavar="OTHER_LOG",
               help="Cross-validate on another log (repeatable): the same figures with the identified parameters.")
-@click.option("--k", "k", type=float, default=None, help="Filter constant of H = 1/(ks+1)^2 [s] (default 10 dt).")
+@click.option("--k", "k", type=float, default=None,
+              help="Filter constant of H = 1/(ks+1)^2 [s] (default: chosen from the log: the smallest of 10 dt "
+                   "x 2^(j/4) whose predicted bias of b from the position noise is <= 0.2 %).")
+@click.option("--combine", is_flag=True,
+              help="Several logs are runs of one axis: fit one model to all (each run's filters started anew, "
+                   "the block-robust covariance over the blocks of all).")
 @click.option("--min-speed", type=float, default=5e-4, show_default=True,
               help="Speed below which the friction model is invalid [m/s] (see --max-low-weight).")
 @click.option("--max-low-weight", type=float, default=0.1, show_default=True,
@@ -66,24 +71,27 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
-def identify_command(logs, output, summary, force, friction, ripple, validate, k, min_speed, max_low_weight, plot_path,
-                     position, voltage, position_scale, voltage_gain, as_json, workers, scheduler, backend, quiet):
+def identify_command(logs, output, summary, force, friction, ripple, validate, k, combine, min_speed, max_low_weight,
+                     plot_path, position, voltage, position_scale, voltage_gain, as_json, workers, scheduler, backend,
+                     quiet):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
     paths = expand_logs(logs)
     options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=min_speed,
                               max_low_weight=max_low_weight, position=position,
                               voltage=voltage, position_scale=position_scale, voltage_gain=voltage_gain,
                               keep_signals=plot_path is not None)
-    if len(paths) > 1 or summary is not None:
+    if combine and summary is not None:
+        raise click.UsageError("--combine fits one model: --summary is for one model per log")
+    if len(paths) > 1 and not combine or summary is not None:
         if validate or plot_path is not None:
             raise click.UsageError("--validate and --plot take a single log (without --summary)")
         _identify_many(paths, options, output, summary, force, ParallelOptions(workers, scheduler, backend),
                        as_json, quiet)
         return
-    log = paths[0]
+    log, others = paths[0], tuple(paths[1:])
     for path in (output, plot_path):
         if path is not None:
-            check_output(path, force=force, inputs=(log, *validate))
+            check_output(path, force=force, inputs=(*paths, *validate))
     fmt = None
     if plot_path is not None:
         from servo_cli.cli.plot import _image_format
@@ -91,7 +99,8 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
         fmt = _image_format(plot_path)
     bar = Progress(1000, "identify", enabled=not quiet and not as_json)
     try:
-        result = identify(log, options, validate=tuple(validate), on_progress=lambda f: bar.update(int(f * 1000)))
+        result = identify(log, options, validate=tuple(validate), combine=others,
+                          on_progress=lambda f: bar.update(int(f * 1000)))
     finally:
         bar.close()
     try:
@@ -120,15 +129,24 @@ def _show(result, as_json: bool, output, plot_path) -> None:
 
 
 def _print(result, output, plot_path) -> None:
-    click.echo(f"{result.source}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
-               f"(k = {result.k:g} s, dt = {result.dt:g} s)")
+    runs = result.runs or [result.source]
+    source = result.source if len(runs) == 1 else f"{len(runs)} runs ({', '.join(runs)})"
+    click.echo(f"{source}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
+               f"(dt = {result.dt:g} s, {_timing(result.timing)})")
+    if result.k_choice is not None:
+        click.echo(f"filter: {result.k_choice.reason}")
+    else:
+        click.echo(f"filter: k = {result.k:g} s")
     click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''}")
-    click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>12} {'95 % interval':>32}")
+    click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>11} {'systematic':>11} {'95 % interval (total)':>32}")
+    systematic = result.uncertainty.systematic if result.uncertainty is not None else {}
     for name, value in result.parameters.items():
         lo, hi = result.interval95[name]
         se = result.stderr[name]
         interval = f"[{lo:.6g}, {hi:.6g}]" if math.isfinite(se) else "-"
-        click.echo(f"{name:<28} {value:>14.6g} {se:>12.3g} {interval:>32}")
+        click.echo(f"{name:<28} {value:>14.6g} {se:>11.3g} {systematic.get(name, 0.0):>11.3g} {interval:>32}")
+    click.echo("  (total = t_0.975 stderr + systematic: the refits at 2 k and on a stricter selection near zero "
+               "velocity, and the predicted noise bias of b; docs/identify.md)")
     click.echo(f"relative force error {100 * result.relative_force_error:.4g} %, residual rms "
                f"{result.residual_rms:.4g} N, condition {result.condition:.4g}")
     for v in result.validation:
@@ -139,6 +157,16 @@ def _print(result, output, plot_path) -> None:
     for path in (output, plot_path):
         if path is not None:
             click.echo(f"wrote {path}")
+
+
+def _timing(timing: dict) -> str:
+    path = timing.get("path", "fixed-dt")
+    if path == "fixed-dt":
+        return "regular sampling: fixed-dt filters"
+    if path == "per-interval":
+        return "irregular sampling: filters discretised per interval"
+    return (f"filters per interval on {timing['per_interval_samples']} of "
+            f"{timing['per_interval_samples'] + timing['fixed_dt_samples']} samples (irregular there)")
 
 
 def _identify_many(paths, options, output, summary, force, parallel, as_json, quiet) -> None:

@@ -14,7 +14,10 @@ Layout (docs/identify.md)::
     friction = "coulomb"
     offset = -3.22               # N, constant force (F_model = Fc sign(v) + offset)
     ...
-    [identification.stderr]      # standard errors, same names as the parameters
+    [identification.stderr]      # standard errors (the random part), same names as the parameters
+    [identification.systematic]  # the bias bound of each parameter (docs/identify.md)
+    [identification.interval95_statistical]  # value +- t stderr
+    [identification.interval95]  # the total: value +- (t stderr + systematic)
 
 ``[plant]`` holds only names simulate knows; ``[identification]`` is descriptive (simulate
 ignores it, replay and import use ``a`` and ``b`` of ``[plant]``). Reading checks the keys:
@@ -41,7 +44,8 @@ REQUIRED = ("a", "b")
 INFO_KEYS = ("friction", "ripple", "offset", "friction_viscous_positive", "friction_coulomb_positive",
              "friction_viscous_negative", "friction_coulomb_negative", "source", "k", "sample_time", "min_speed",
              "relative_force_error", "residual_rms", "condition", "samples_used", "blocks", "warnings",
-             "validation_logs", "validation_relative_force_error", "stderr", "interval95")
+             "validation_logs", "validation_relative_force_error", "k_choice", "timing", "runs", "stderr",
+             "systematic", "interval95_statistical", "interval95")
 
 
 def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -19,6 +19,13 @@ Per sample ``n`` of a log (position ``x``, voltage ``u[n-1]`` held over the inte
 A sample is used when it is at least ``8 k`` after the start of its segment (the filters start
 at rest, the axis may not) and ``w <= max_low_weight``. A segment ends at a gap (interval over
 1.5 dt) or a bad (non-finite) sample; the filters restart after it.
+
+Timing (the rule of the replay, :mod:`servo_cli.replay.timing`): a chunk whose intervals are all
+within ``REGULAR_TOLERANCE`` (0.1 %) of ``dt`` is filtered with the coefficients of ``dt`` (the
+fixed-dt path); any other chunk with each sample's own interval (the per-interval path: every
+chain discretised exactly over that interval, the position linear and the voltage and the
+columns held across it, as the estimators' ``step(sample, dt)``). The interval of a segment's
+first sample carries no motion (the chains start at rest there) and counts as ``dt``.
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ import numpy as np
 
 from servo_cli import _core
 from servo_cli.identify.models import FrictionModel
+from servo_cli.replay.timing import REGULAR_TOLERANCE
 
 #: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt).
 LOOKAHEAD = 2
@@ -52,12 +60,13 @@ class Rows:
     columns: np.ndarray  # H g(v, x), shape (N, m)
     used: np.ndarray  # bool: enters the regression
     restart: bool  # True when these rows start a new segment
+    used_strict: np.ndarray | None = None  # bool: enters the stricter selection (sensitivity check)
 
     def head(self, n: int) -> "Rows":
         """The first ``n`` rows."""
         return Rows(time=self.time[:n], position=self.position[:n], velocity=self.velocity[:n], acc=self.acc[:n],
                     vel=self.vel[:n], uf=self.uf[:n], columns=self.columns[:n], used=self.used[:n],
-                    restart=self.restart)
+                    restart=self.restart, used_strict=None if self.used_strict is None else self.used_strict[:n])
 
 
 class SignalFilters:
@@ -65,12 +74,16 @@ class SignalFilters:
     time; :meth:`push` returns the :class:`Rows` ready so far, :meth:`restart` ends a segment."""
 
     def __init__(self, model: FrictionModel, *, k: float, dt: float, min_speed: float,
-                 max_low_weight: float = MAX_LOW_WEIGHT) -> None:
+                 max_low_weight: float = MAX_LOW_WEIGHT, strict: tuple[float, float] | None = None) -> None:
         self.model, self.k, self.dt = model, k, dt
         self.min_speed, self.max_low_weight = min_speed, max_low_weight
+        #: (min_speed, max_low_weight) of a stricter selection, marked in ``Rows.used_strict``.
+        self.strict = strict
         self.columns = len(model.friction_names())
         self.warmup = int(np.ceil(WARMUP_K * k / dt))
         self._new_segment = True
+        #: Samples filtered on each timing path.
+        self.path_samples = {"fixed-dt": 0, "per-interval": 0}
         self._make()
 
     def _make(self) -> None:
@@ -84,6 +97,7 @@ class SignalFilters:
         self._first = True  # the regressor filters start at the first row
         self._started = False  # the position filters start at the first sample
         self._last_vx: tuple[float, float] | None = None
+        self._last_time: float | None = None
 
     def restart(self) -> None:
         """Ends the segment: its last LOOKAHEAD samples are dropped, the filters restart."""
@@ -98,8 +112,14 @@ class SignalFilters:
         if not self._started:  # at rest at the segment's first position
             self.chains.reset_position(float(x[0]))
             self._started = True
-        acc, vel, uf, vest = self.chains.front(x, u_held)
-        new = {"time": time, "x": x, "acc": acc, "vel": vel, "uf": uf, "v": vest}
+        d = np.diff(time, prepend=self.dt if self._last_time is None else self._last_time)
+        if self._last_time is None:
+            d[0] = self.dt  # the segment's first sample: the chains rest there
+        self._last_time = float(time[-1])
+        intervals = self._intervals(d)
+        self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(x)
+        acc, vel, uf, vest = self.chains.front(x, u_held, intervals)
+        new = {"time": time, "x": x, "acc": acc, "vel": vel, "uf": uf, "v": vest, "d": d}
         if self._pending is not None:
             new = {key: np.concatenate([self._pending[key], val]) for key, val in new.items()}
         n = len(new["x"]) - LOOKAHEAD
@@ -115,13 +135,33 @@ class SignalFilters:
         if self._first:
             self.chains.reset_columns(g[0], 1.0)  # the start counts as low speed: excluded until it decays
             self._first = False
-        cols, w = self.chains.back(g, v, self.min_speed)
+        out = self.chains.back(g, v, self.min_speed, self._intervals(new["d"][:n]),
+                               None if self.strict is None else self.strict[0])
+        cols, w = out[0], out[1]
         index = self._since_start + np.arange(n)
         self._since_start += n
-        used = (index >= self.warmup) & (w <= self.max_low_weight)
+        warm = index >= self.warmup
+        used = warm & (w <= self.max_low_weight)
+        used_strict = None if self.strict is None else warm & (out[2] <= self.strict[1])
         restart, self._new_segment = self._new_segment, False
         return Rows(time=new["time"][:n], position=xs, velocity=v, acc=new["acc"][:n], vel=new["vel"][:n],
-                    uf=new["uf"][:n], columns=cols.reshape(n, self.columns), used=used, restart=restart)
+                    uf=new["uf"][:n], columns=cols.reshape(n, self.columns), used=used, restart=restart,
+                    used_strict=used_strict)
+
+
+    def _intervals(self, d: np.ndarray) -> np.ndarray | None:
+        """None (the fixed-dt path) when every interval is within REGULAR_TOLERANCE of dt,
+        else the intervals themselves (the per-interval path)."""
+        return regular_or_intervals(d, self.dt)
+
+
+def regular_or_intervals(d: np.ndarray, dt: float) -> np.ndarray | None:
+    """The timing rule of the replay for the intervals ``d`` [s]: None when every one is within
+    ``REGULAR_TOLERANCE`` of ``dt`` (the fixed-dt coefficients serve), else ``d``."""
+    if not len(d):
+        return None
+    lo, hi = float(np.min(d)) / dt, float(np.max(d)) / dt
+    return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE else np.ascontiguousarray(d)
 
 
 _GL_NODES = np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])
@@ -153,10 +193,15 @@ def model_interval_means(model: FrictionModel, v: np.ndarray, x: np.ndarray) -> 
 
 
 def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.ndarray,
-                   x: np.ndarray, starts: np.ndarray, k: float, dt: float) -> np.ndarray:
+                   x: np.ndarray, starts: np.ndarray, k: float, dt: float,
+                   time: np.ndarray | None = None) -> np.ndarray:
     """``H`` of the interval means of ``fn(v, x)`` per segment (``starts``: first row of each
     segment), as :class:`SignalFilters` computes them: for in-memory refits. ``fn``: a
-    :class:`FrictionModel` (its columns, means in C++) or any function of ``(v, x)``."""
+    :class:`FrictionModel` (its columns, means in C++) or any function of ``(v, x)``.
+    ``time``: the rows' times [s], for the per-interval path of irregular logs (None: every
+    interval ``dt``). The timing path is decided per segment here and per chunk in
+    :class:`SignalFilters`: on a log that mixes both they may differ by the fixed-dt
+    coefficients' error, at most ``REGULAR_TOLERANCE`` of an interval."""
     means = ((lambda vv, xx: model_interval_means(fn, vv, xx)) if isinstance(fn, FrictionModel)
              else (lambda vv, xx: interval_means(fn, vv, xx)))
     out = None
@@ -169,5 +214,9 @@ def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.nda
             out = np.zeros((len(v), g.shape[1]))
         f = _core.IdentificationChains(k, dt, g.shape[1])  # its column chains: H, held
         f.reset_columns(g[0], 0.0)
-        out[s0:s1] = f.back(g, np.zeros(s1 - s0), 0.0)[0]
+        intervals = None
+        if time is not None:
+            d = np.diff(time[s0:s1], prepend=time[s0] - dt)
+            intervals = regular_or_intervals(d, dt)
+        out[s0:s1] = f.back(g, np.zeros(s1 - s0), 0.0, intervals)[0]
     return out

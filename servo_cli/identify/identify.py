@@ -26,14 +26,17 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
+from servo_cli.identify import uncertainty
+from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
+from servo_cli.identify.uncertainty import STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
+from servo_cli.log.position_noise import stated_resolution
 from servo_cli.identify.filters import MAX_LOW_WEIGHT, Rows, SignalFilters, filter_columns
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
 from servo_cli.identify.regression import BlockSums, Fit, evaluate, solve, t_quantile_975
 from servo_cli.log import LogReader, topics
 from servo_cli.replay.pipeline import GAP_THRESHOLD, ReplayOptions, ReplayParameters, replay
+from servo_cli.replay.timing import PROBE_INTERVALS, REGULAR_TOLERANCE, probe_dt
 
-#: Samples whose median interval is the sample time when the log's metadata has none.
-PROBE_SAMPLES = 64
 #: Default filter constant, in sample times.
 DEFAULT_K_SAMPLES = 10
 #: Default speed below which the friction model is taken as invalid [m/s].
@@ -100,13 +103,30 @@ class IdentifyResult:
     model: FrictionModel | None = None
     theta: np.ndarray | None = None
     signals: dict[str, np.ndarray] | None = None
+    uncertainty: uncertainty.Uncertainty | None = None
+    timing: dict = field(default_factory=dict)
+    k_choice: KChoice | None = None
+    runs: list[str] = field(default_factory=list)
+
+    def statistical_interval95(self) -> dict[str, tuple[float, float]]:
+        """``value +- t stderr``: the random part alone."""
+        if self.uncertainty is None:
+            return dict(self.interval95)
+        return {n: (v - self.uncertainty.statistical[n], v + self.uncertainty.statistical[n])
+                for n, v in self.parameters.items()}
 
     def as_dict(self) -> dict:
         return {
             "source": self.source,
+            "runs": list(self.runs or [self.source]),
             "parameters": dict(self.parameters),
             "stderr": dict(self.stderr),
             "interval95": {k: list(v) for k, v in self.interval95.items()},
+            "interval95_statistical": {k: list(v) for k, v in self.statistical_interval95().items()},
+            "systematic": dict(self.uncertainty.systematic) if self.uncertainty is not None else {},
+            "uncertainty": self.uncertainty.as_dict() if self.uncertainty is not None else None,
+            "timing": dict(self.timing),
+            "k_choice": self.k_choice.as_dict() if self.k_choice is not None else None,
             "friction": self.friction,
             "ripple": self.ripple,
             "fit": {"relative_force_error": self.relative_force_error, "residual_rms": self.residual_rms,
@@ -134,6 +154,7 @@ class _Signals:
     uf: np.ndarray
     used: np.ndarray
     starts: np.ndarray  # first row of each segment
+    used_strict: np.ndarray | None = None  # the stricter selection (uncertainty's refit)
 
     @classmethod
     def concat(cls, rows: list[Rows]) -> "_Signals":
@@ -144,28 +165,60 @@ class _Signals:
         offsets = np.r_[0, np.cumsum(lengths)[:-1]]
         starts = offsets[[r.restart for r in rows]]
         cat = lambda name: np.concatenate([getattr(r, name) for r in rows])  # noqa: E731
+        strict = cat("used_strict") if all(r.used_strict is not None for r in rows) else None
         return cls(cat("time"), cat("position"), cat("velocity"), cat("acc"), cat("vel"), cat("uf"), cat("used"),
-                   starts.astype(np.int64))
+                   starts.astype(np.int64), strict)
 
     def head(self, n: int) -> "_Signals":
         """The first ``n`` rows."""
         if n >= len(self.time):
             return self
         return _Signals(self.time[:n], self.position[:n], self.velocity[:n], self.acc[:n], self.vel[:n], self.uf[:n],
-                        self.used[:n], self.starts[self.starts < n])
+                        self.used[:n], self.starts[self.starts < n],
+                        None if self.used_strict is None else self.used_strict[:n])
+
+
+class _HeadFull(Exception):
+    """Raised by a head-reading sink to stop the replay once it has enough samples."""
+
+
+@dataclass
+class _Variant:
+    """A refit's filters and block sums (the sensitivity check's 2 k)."""
+
+    filters: SignalFilters
+    sums: BlockSums
 
 
 class _Reader:
     """Feeds a log's samples, segment by segment, to :class:`SignalFilters` and collects
-    the rows' normal equations (and the rows themselves when asked)."""
+    the rows' normal equations (and the rows themselves when asked).
 
-    def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool = False) -> None:
+    The filters start once the sample time and ``k`` are known: the log's ``sample_time``
+    metadata or the replay's probe (:func:`servo_cli.replay.timing.probe_dt`), and ``--k`` or
+    :func:`.choose_k.choose_k` on the first HEAD_SAMPLES samples (held until then). With
+    ``variants``, the refits of :mod:`.uncertainty` are summed in the same pass: the stricter
+    selection (``sums_strict``, the same filters) and every filter at ``2 k`` (``variant``).
+    Several logs (``--combine``) are read one after another by :meth:`next_log`: each starts
+    its filters anew, the sums go on."""
+
+    def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool = False,
+                 path: str = "log", *, variants: bool = False, dt: float | None = None, duration: float = math.inf,
+                 resolution: float | None = None, k: float | None = None) -> None:
         self.model, self.options, self.keep, self.required = model, options, keep, required
+        self.path = path
+        self.variants = variants
+        self.dt_source = "metadata" if dt is not None else "probe"
+        self.duration, self.resolution = duration, resolution
         self.filters: SignalFilters | None = None
         self.sums: BlockSums | None = None
+        self.sums_strict: BlockSums | None = None
+        self.variant: _Variant | None = None
+        self.k_choice: KChoice | None = None
         self.rows: list[Rows] = []
         self.kept = 0  # rows kept
-        self.dt = self.k = self.block = None
+        self.dt, self.block = dt, None
+        self.k = k if k is not None else options.k
         self.t0 = None
         self.last_t = None
         self.last_u = 0.0
@@ -174,39 +227,80 @@ class _Reader:
         self.max_speed = 0.0
         self.bad = False
         self._waiting: list[dict] = []
+        self._waited = 0
+        self._offset = 0.0  # added to the times of this run (--combine: runs one after another)
+        self._last_time: float | None = None
+        # what must be known before filtering: the sample time, and k (or, with the variants,
+        # the predicted noise bias at the given k): both from the log's head
+        self._need = (HEAD_SAMPLES if variants else 0) if dt is not None else max(PROBE_INTERVALS,
+                                                                                HEAD_SAMPLES if variants else 0)
+        if dt is not None and not variants:
+            self.start(dt, self.k if self.k is not None else DEFAULT_K_SAMPLES * dt)
 
-    def start(self, dt: float) -> None:
-        self.dt = dt
-        self.k = self.options.k if self.options.k is not None else DEFAULT_K_SAMPLES * dt
-        if not (math.isfinite(self.k) and self.k >= dt):
-            raise ServoCliError(f"invalid --k {self.k!r}: must be finite and >= the sample time {dt:g} s")
+    def start(self, dt: float, k: float) -> None:
+        if not (math.isfinite(k) and k >= dt):
+            raise ServoCliError(f"invalid --k {k!r}: must be finite and >= the sample time {dt:g} s")
+        self.dt, self.k = dt, k
         self.block = self.options.block_seconds or 50 * self.k
-        self.filters = SignalFilters(self.model, k=self.k, dt=dt, min_speed=self.options.min_speed,
-                                     max_low_weight=self.options.max_low_weight)
-        self.sums = BlockSums(len(self.model.column_names()))
+        opts = self.options
+        strict = (STRICT_SPEED_FACTOR * opts.min_speed, opts.max_low_weight / STRICT_WEIGHT_DIVISOR) if self.variants else None
+        self.filters = SignalFilters(self.model, k=k, dt=dt, min_speed=opts.min_speed,
+                                     max_low_weight=opts.max_low_weight, strict=strict)
+        p = len(self.model.column_names())
+        self.sums = BlockSums(p)
+        if self.variants:
+            self.sums_strict = BlockSums(p)
+            self.variant = _Variant(SignalFilters(self.model, k=2 * k, dt=dt, min_speed=opts.min_speed,
+                                                  max_low_weight=opts.max_low_weight), BlockSums(p))
+
+    def next_log(self, path: str) -> None:
+        """Starts reading another run of the same axis (``--combine``): the filters restart,
+        the sums and the sample time go on."""
+        self.path = path
+        self.last_t = None
+        self.t0 = None
+        self.last_u = 0.0
+        self.bad = False
+        # this run's times follow the last one's, from the next block boundary on (no block
+        # holds samples of two runs)
+        if self._last_time is not None and self.block:
+            self._offset = (math.floor(self._last_time / self.block) + 2) * self.block
+        if self.filters is not None:
+            self.filters.restart()
+            if self.variant is not None:
+                self.variant.filters.restart()
 
     def __call__(self, blk: dict) -> None:
-        if self.filters is None:  # no sample_time in the metadata: the median interval of the start
+        if self.filters is None:
             self._waiting.append(blk)
-            t = np.concatenate([b["log_time"] for b in self._waiting]).astype(np.int64)
-            if len(t) < PROBE_SAMPLES:
+            self._waited += len(blk["log_time"])
+            if self._waited <= self._need:
                 return
-            self.start(float(np.median(np.diff(t))) * 1e-9)
-            waiting, self._waiting = self._waiting, []
-            for b in waiting:
-                self._block(b)
+            self._start_waiting()
             return
         self._block(blk)
 
     def finish(self) -> None:
-        """Processes what waited for the sample time (a log shorter than PROBE_SAMPLES)."""
+        """Processes what waited for the sample time and k (a log shorter than the head)."""
         if self.filters is None and self._waiting:
-            t = np.concatenate([b["log_time"] for b in self._waiting]).astype(np.int64)
-            d = np.diff(t)
-            self.start(float(np.median(d)) * 1e-9 if len(d) and np.median(d) > 0 else 1.0)
-            for b in self._waiting:
-                self._block(b)
-            self._waiting = []
+            self._start_waiting()
+
+    def _start_waiting(self) -> None:
+        """The sample time (the metadata's, or by the replay's rule: the median of the first
+        PROBE_INTERVALS positive intervals) and k, then the samples that waited."""
+        if self.dt is None:
+            self.dt = probe_dt((b["log_time"] for b in self._waiting), self.path, "the position topic").dt
+        dt = self.dt
+        if self.variants:
+            segments = _head_segments(self._waiting, dt)
+            self.k_choice = choose_k(segments, dt, self.duration, self.k, self.resolution)
+            k = self.k_choice.k
+        else:
+            k = self.k if self.k is not None else DEFAULT_K_SAMPLES * dt
+        self.start(dt, k)
+        waiting, self._waiting = self._waiting, []
+        for b in waiting:
+            self._block(b)
 
     def _block(self, blk: dict) -> None:
         t = np.asarray(blk["log_time"], np.int64)
@@ -227,25 +321,35 @@ class _Reader:
         self.last_t = int(t[-1])
         self.bad = not bool(good[-1])
         self.samples += len(t)
-        time = (t - self.t0) * 1e-9
+        time = (t - self.t0) * 1e-9 + self._offset
+        self._last_time = float(time[-1])
         edges = sorted({0, len(t), *np.flatnonzero(cut).tolist()})
         for s0, s1 in zip(edges[:-1], edges[1:]):
-            if cut[s0] and s0 < len(t):
-                self.filters.restart()
+            restart = bool(cut[s0]) and s0 < len(t)
             sel = slice(s0, s1)
-            ok = good[sel]
-            if not ok.all():  # a bad run: skipped (its segment restarts after it)
+            if restart:
+                self.filters.restart()
+                if self.variant is not None:
+                    self.variant.filters.restart()
+            if not good[sel].all():  # a bad run: skipped (its segment restarts after it)
                 continue
             self._feed(self.filters.push(time[sel], x[sel], u_held[sel]))
+            if self.variant is not None:
+                self._feed_variant(self.variant.filters.push(time[sel], x[sel], u_held[sel]))
+
+    def _design(self, rows: Rows) -> list[np.ndarray]:
+        """The design matrix [acc, vel, H g...] (no vel: asymmetric), not assembled."""
+        return [rows.acc] + ([rows.vel] if self.model.has_velocity_column else []) + [rows.columns]
 
     def _feed(self, rows: Rows | None) -> None:
         if rows is None:
             return
         if len(rows.velocity):
             self.max_speed = max(self.max_speed, float(np.max(np.abs(rows.velocity))))
-        # The design matrix [acc, vel, H g...] (no vel: asymmetric), its used rows, not assembled.
-        base = [rows.acc] + ([rows.vel] if self.model.has_velocity_column else [])
-        self.sums.add_rows(rows.time, self.block, base + [rows.columns], rows.uf, rows.used)
+        design = self._design(rows)
+        self.sums.add_rows(rows.time, self.block, design, rows.uf, rows.used)
+        if self.sums_strict is not None:
+            self.sums_strict.add_rows(rows.time, self.block, design, rows.uf, rows.used_strict)
         if self.keep:
             if not self.required:  # the check needs only the first KEEP_LIMIT rows
                 rows = rows.head(KEEP_LIMIT - self.kept)
@@ -253,32 +357,85 @@ class _Reader:
             self.rows.append(rows)
             self.kept += len(rows.time)
 
+    def _feed_variant(self, rows: Rows | None) -> None:
+        if rows is not None:
+            self.variant.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
 
-def _replay_options(path: str, options: IdentifyOptions) -> tuple[ReplayOptions, float | None]:
+    def timing(self) -> dict:
+        """Which timing path the filters took (the replay's rule, per chunk)."""
+        counts = self.filters.path_samples if self.filters is not None else {"fixed-dt": 0, "per-interval": 0}
+        fixed, varying = counts["fixed-dt"], counts["per-interval"]
+        path = "mixed" if fixed and varying else ("per-interval" if varying else "fixed-dt")
+        return {"path": path, "fixed_dt_samples": fixed, "per_interval_samples": varying, "dt": self.dt,
+                "dt_source": self.dt_source, "regular_tolerance": REGULAR_TOLERANCE}
+
+
+def _head_segments(blocks: list[dict], dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The head's good samples as segments without gaps: ``(time [s], position)`` each."""
+    t = np.concatenate([np.asarray(b["log_time"], np.int64) for b in blocks])
+    x = np.concatenate([np.asarray(b["position"], np.float64) for b in blocks])
+    u = np.concatenate([np.asarray(b["voltage"], np.float64) for b in blocks])
+    good = np.isfinite(x) & np.isfinite(u)
+    cut = np.r_[True, np.diff(t) > GAP_THRESHOLD * dt * 1e9] | ~good | np.r_[False, ~good[:-1]]
+    edges = list(np.flatnonzero(cut)) + [len(t)]
+    out = []
+    for s0, s1 in zip(edges[:-1], edges[1:]):
+        if s1 - s0 >= 16 and good[s0:s1].all():
+            out.append(((t[s0:s1] - t[0]) * 1e-9, x[s0:s1]))
+    return out
+
+
+@dataclass
+class _LogInfo:
+    ropts: ReplayOptions
+    dt: float | None
+    duration: float
+    resolution: float | None
+
+
+def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
     with LogReader(path) as reader:
         meta = reader.metadata.get(topics.METADATA_NAME, {})
+        duration = max(reader.end_time - reader.start_time, 0) * 1e-9
     position = options.position or meta.get("position_topic")
     try:
         dt = float(meta["sample_time"]) if "sample_time" in meta else None
     except ValueError:
         raise ServoCliError(f"{path}: metadata sample_time={meta['sample_time']!r} is not a number") from None
+    resolution = stated_resolution(meta)
+    if resolution is not None and options.position_scale is not None:  # stated in the log's units
+        try:
+            resolution *= options.position_scale / float(meta.get("position_scale", 1.0))
+        except (TypeError, ValueError, ZeroDivisionError):
+            resolution = None
     # The estimator is a placeholder (the replay's pipeline only reads and pairs the samples
     # here): a UIO with k = 1000 s is valid at any sample time and costs a few ns a sample.
     ropts = ReplayOptions(estimators=("uio",), position=position, voltage=options.voltage,
                           position_scale=options.position_scale, voltage_gain=options.voltage_gain,
                           parameters=ReplayParameters(a=0.0, b=1.0, k=1e3), uio_form="velocity", t_min=0.0)
-    return ropts, dt
+    return _LogInfo(ropts, dt, duration, resolution)
 
 
 def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
-          on_progress: Callable[[float], None] | None = None, required: bool = False) -> tuple[_Reader, Any]:
-    ropts, dt = _replay_options(path, options)
-    reader = _Reader(model, options, keep, required)
-    if dt is not None:
-        reader.start(dt)
-    result = replay(path, ropts, sink=reader, on_progress=on_progress)
+          on_progress: Callable[[float], None] | None = None, required: bool = False,
+          variants: bool = False, also: tuple = ()) -> tuple[_Reader, list]:
+    """Reads a log (and, with ``also``, more runs of the same axis into the same sums) into a
+    :class:`_Reader`; returns it and the replay results (one per log)."""
+    info = _replay_options(path, options)
+    reader = _Reader(model, options, keep, required, path=path, variants=variants, dt=info.dt,
+                     duration=info.duration, resolution=info.resolution)
+    results = [replay(path, info.ropts, sink=reader, on_progress=on_progress)]
     reader.finish()
-    return reader, result
+    for other in also:
+        other = os.fspath(other)
+        info = _replay_options(other, options)
+        if info.dt is not None and reader.dt is not None and abs(info.dt / reader.dt - 1) > REGULAR_TOLERANCE:
+            raise ServoCliError(f"{other}: sample time {info.dt:g} s differs from {path}'s {reader.dt:g} s: "
+                                f"--combine needs runs at one sample time")
+        reader.next_log(other)
+        results.append(replay(other, info.ropts, sink=reader, on_progress=on_progress))
+        reader.finish()
+    return reader, results
 
 
 def _excluded(result) -> list[dict]:
@@ -306,13 +463,14 @@ def _check_log(path: str, rd: _Reader, options: IdentifyOptions) -> None:
 
 
 def _sums_from_signals(model: FrictionModel, sig: _Signals, k: float, dt: float, block: float,
-                       design: bool = True) -> tuple[BlockSums, np.ndarray | None]:
-    """The block sums of a model's regression on signals in memory, and its design matrix
-    ``[acc, vel, H g...]`` (all rows; ``None`` unless ``design``)."""
-    cols = filter_columns(model, sig.velocity, sig.position, sig.starts, k, dt)
+                       design: bool = True, used: np.ndarray | None = None) -> tuple[BlockSums, np.ndarray | None]:
+    """The block sums of a model's regression on signals in memory (of the rows ``used``,
+    default the selection's), and its design matrix ``[acc, vel, H g...]`` (all rows; ``None``
+    unless ``design``)."""
+    cols = filter_columns(model, sig.velocity, sig.position, sig.starts, k, dt, sig.time)
     base = [sig.acc] + ([sig.vel] if model.has_velocity_column else [])
     sums = BlockSums(len(base) + cols.shape[1])
-    sums.add_rows(sig.time, block, base + [cols], sig.uf, sig.used)
+    sums.add_rows(sig.time, block, base + [cols], sig.uf, sig.used if used is None else used)
     return sums, (np.column_stack(base + [cols]) if design else None)
 
 
@@ -431,22 +589,25 @@ def _check_options(options: IdentifyOptions) -> None:
 
 
 def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate: tuple = (),
-             on_progress: Callable[[float], None] | None = None) -> IdentifyResult:
+             combine: tuple = (), on_progress: Callable[[float], None] | None = None) -> IdentifyResult:
     """Identifies the axis model from a log (a path or an open :class:`LogReader`).
 
     ``validate``: other logs on which the identified model's relative force error and residual
     rms are computed (cross-validation, same filters and sample selection).
+    ``combine``: more runs of the same axis fitted with the first into one model (each run's
+    filters started anew, the block-robust covariance over the blocks of all).
     Raises :class:`ServoCliError` (one line naming the file) on bad input.
     """
     options = options or IdentifyOptions()
     _check_options(options)
     path = os.fspath(path_or_reader.path if isinstance(path_or_reader, LogReader) else path_or_reader)
+    runs = [path] + [os.fspath(c) for c in combine]
     nonlinear = options.friction == "stribeck" or options.ripple
     start_kind = "coulomb" if options.friction == "stribeck" else options.friction
     first = FrictionModel(start_kind)
-    rd, replayed = _read(path, first, options, keep=True, on_progress=on_progress,
-                         required=nonlinear or options.keep_signals)
-    _check_log(path, rd, options)
+    rd, replays = _read(path, first, options, keep=True, on_progress=on_progress,
+                        required=nonlinear or options.keep_signals, variants=True, also=tuple(runs[1:]))
+    _check_log(" + ".join(runs) if len(runs) > 1 else path, rd, options)
     k, dt, block = rd.k, rd.dt, rd.block
     sig = _Signals.concat(rd.rows) if rd.rows else None
     rd.rows = []  # held once, in sig
@@ -456,24 +617,72 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     cov, nl_var = (_nonlinear_cov(model, sig, k, dt, block, fit.theta) if nonlinear else (fit.cov, {}))
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
+    unc, refit_warnings = _uncertainty(model, values, errors, t, rd, sig, nonlinear)
     warnings = _warnings(model, fit, values, errors, t)
+    warnings += rd.k_choice.warnings if rd.k_choice is not None else []
+    warnings += refit_warnings
     if not options.ripple and options.check_periodicity and sig is not None:
         # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
         warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,
                                                                 _sums_from_signals),) if w]
-    excluded = _excluded(replayed)
+    excluded = []
+    for run, replayed in zip(runs, replays):
+        excluded += [{**e, "log": run} if len(runs) > 1 else e for e in _excluded(replayed)]
     warnings += _bad_sample_warning(excluded)
     result = IdentifyResult(
         source=path, friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
-        interval95={n: (v - t * errors[n], v + t * errors[n]) for n, v in values.items()},
+        interval95={n: unc.interval(n, v) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
         warnings=warnings, excluded=excluded, model=model, theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
+        uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs,
     )
     for other in validate:
         result.validation.append(cross_validate(other, result, options))
     return result
+
+
+def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd: _Reader, sig: _Signals | None,
+                 nonlinear: bool) -> tuple[uncertainty.Uncertainty, list[str]]:
+    """The refits of :mod:`.uncertainty` (2 k; the stricter selection) and what they give: the
+    statistical and systematic parts of the intervals, and the disagreement warnings."""
+    need = max(20 * rd.sums.p, 4)
+    refits: dict[str, tuple[dict, dict] | None] = {}
+    notes = []
+    if nonlinear:  # the nonlinear parameters held at their estimate: the linear part refitted
+        strict = _sums_from_signals(model, sig, rd.k, rd.dt, rd.block, design=False, used=sig.used_strict)[0] \
+            if sig is not None and sig.used_strict is not None else None
+        notes.append("k: the refit at 2 k is not made for the nonlinear models (stribeck, --ripple)")
+        variant = None
+    else:
+        strict, variant = rd.sums_strict, rd.variant.sums if rd.variant is not None else None
+    for source, sums in (("k", variant), ("selection", strict)):
+        if sums is None:
+            continue
+        if sums.samples < need or sums.blocks < 4:
+            notes.append(f"{source}: the refit has too few samples ({sums.samples} in {sums.blocks} blocks)")
+            continue
+        f = solve(sums)
+        if f.rank_deficient:
+            notes.append(f"{source}: the refit is singular")
+            continue
+        refits[source] = named_parameters(model, f.theta, f.cov, {})
+    noise_bias = rd.k_choice.bias if rd.k_choice is not None else None
+    unc = uncertainty.combine(values, errors, t, {s: r[0] for s, r in refits.items()}, noise_bias)
+    unc.notes += notes
+    strict_speed = STRICT_SPEED_FACTOR * rd.options.min_speed
+    strict_weight = rd.options.max_low_weight / STRICT_WEIGHT_DIVISOR
+    unc.variants = {"k": 2 * rd.k, "selection": {"min_speed": strict_speed, "max_low_weight": strict_weight}}
+    what = {"k": f"k = {rd.k * 1e3:.4g} ms and 2k", "selection": f"the stricter selection (--min-speed "
+            f"{strict_speed:g}, --max-low-weight {strict_weight:g})"}
+    warnings = []
+    if "k" in refits:  # the selection's refit goes into the intervals without a warning
+        vals, errs = refits["k"]
+        w = uncertainty.disagreement_warning("k", values, errors, vals, errs, t, what["k"])
+        if w:
+            warnings.append(w)
+    return unc, warnings
 
 
 def _nonlinear_model(options: IdentifyOptions, model: FrictionModel, sig: _Signals, rd: _Reader) -> FrictionModel:

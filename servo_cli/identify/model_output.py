@@ -58,8 +58,17 @@ def identification_table(result) -> dict:
     if result.validation:
         info["validation_logs"] = [os.path.basename(v.log) for v in result.validation]
         info["validation_relative_force_error"] = [v.relative_force_error for v in result.validation]
+    if result.k_choice is not None:
+        info["k_choice"] = result.k_choice.reason
+    if result.timing:
+        info["timing"] = result.timing.get("path", "fixed-dt")
+    if result.runs and len(result.runs) > 1:
+        info["runs"] = [os.path.basename(r) for r in result.runs]
     info["stderr"] = dict(result.stderr)
-    info["interval95"] = {k: list(v) for k, v in result.interval95.items()}
+    if result.uncertainty is not None:
+        info["systematic"] = dict(result.uncertainty.systematic)
+        info["interval95_statistical"] = {k: list(v) for k, v in result.statistical_interval95().items()}
+    info["interval95"] = {k: list(v) for k, v in result.interval95.items()}  # total: statistical + systematic
     return info
 
 

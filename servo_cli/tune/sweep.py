@@ -443,24 +443,11 @@ def log_encoder_resolution(path: str) -> float | None:
     """The encoder resolution a log's metadata states (``encoder_resolution``, or the
     simulated scenario's when it measured with an encoder)."""
     from servo_cli.log import LogReader, topics
+    from servo_cli.log.position_noise import stated_resolution
 
     with LogReader(path) as reader:
         meta = reader.metadata.get(topics.METADATA_NAME, {})
-    if "encoder_resolution" in meta:
-        try:
-            return float(meta["encoder_resolution"])
-        except ValueError:
-            return None
-    if "parameters" in meta:
-        try:
-            p = json.loads(meta["parameters"])
-        except ValueError:
-            return None
-        if p.get("measurement") == "encoder":
-            return float(p.get("encoder_resolution", 0.0))
-        if p.get("measurement") == "ideal":
-            return 0.0
-    return None
+    return stated_resolution(meta)
 
 
 def smallest_step(position: np.ndarray) -> float:

@@ -65,7 +65,10 @@ def test_validation():
 def test_signal_filters_hold_the_voltage_and_ramp_the_position():
     """SignalFilters' rows: uf = H u with u held over the interval ending at each sample (scipy
     ZOH, one sample earlier), vel = s H x and acc = s^2 H x with x linear between samples (scipy
-    FOH of x - x[0]: the filters start at rest at the first position)."""
+    FOH of x - x[0]: the filters start at rest at the first position), plus the first-order
+    hold's curvature correction: the interpolant's excess mean (dt^2/12) x'', taken as
+    (dt^2/12) acc, held, through (2 k s + 1)/(k s + 1)^2 / k^2 (acc) and -k s/(k s + 1)^2 / k
+    (vel) (scipy ZOH, one sample earlier)."""
     from servo_cli.identify.filters import SignalFilters
     from servo_cli.identify.models import FrictionModel
 
@@ -78,6 +81,11 @@ def test_signal_filters_hold_the_voltage_and_ramp_the_position():
     m = len(rows.uf)
     ref_u = _scipy([1.0], u, "zoh")
     np.testing.assert_allclose(rows.uf[:-1], ref_u[1:m], rtol=0, atol=1e-12 * np.max(np.abs(ref_u)))
-    for got, num in ((rows.vel, [1.0, 0.0]), (rows.acc, [1.0, 0.0, 0.0])):
-        ref = _scipy(num, x - x[0], "foh")[:m]
+    acc_foh = _scipy([1.0, 0.0, 0.0], x - x[0], "foh")
+    curvature = DT * DT / 12 * acc_foh
+    acc_ref = acc_foh + np.r_[_scipy([2 * K, 1.0], curvature, "zoh")[1:], 0.0] / K ** 2
+    vel_ref = _scipy([1.0, 0.0], x - x[0], "foh") - np.r_[_scipy([K, 0.0], curvature, "zoh")[1:], 0.0] / K
+    for got, ref in ((rows.vel, vel_ref[:m]), (rows.acc, acc_ref[:m])):
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    # the correction is there: without it the columns differ by far more than the tolerance
+    assert np.max(np.abs(rows.acc - acc_foh[:m])) > 1e-4 * np.max(np.abs(acc_foh))

@@ -1,0 +1,79 @@
+"""Coverage of identify's 95 % intervals (statistical and total) on simulated logs.
+
+The logs come from tests/identify/exact_axis.py: the axis ``b x'' = a x' + u - Fc sign(x') -
+offset`` integrated in closed form event by event (sticking at rest included), under a PD loop
+tracking a random sum of sines, at sample times with optional jitter, an optional encoder
+quantisation and optional Gaussian noise. For each condition and seed, ``identify`` (default
+options, k chosen from the log) is run and each parameter's truth is checked against the printed
+interval (``interval95``: total) and against the random part alone (``t stderr``).
+
+    python docs/scripts/identify_coverage.py [--seeds 20] [--markdown]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "identify"))
+
+import exact_axis as ea  # noqa: E402
+
+from servo_cli.identify.identify import IdentifyOptions, identify  # noqa: E402
+
+CONDITIONS = {
+    "1 kHz, noise-free": dict(dt=1e-3),
+    "1 kHz, jitter +-30 %": dict(dt=1e-3, jitter=0.3),
+    "1 kHz, 1 um noise": dict(dt=1e-3, noise=1e-6),
+    "10 kHz, noise-free": dict(dt=1e-4, duration=4.0),
+    "10 kHz, 1 um encoder": dict(dt=1e-4, duration=4.0, resolution=1e-6),
+    "10 kHz, 1 um encoder, jitter +-30 %": dict(dt=1e-4, duration=4.0, resolution=1e-6, jitter=0.3),
+}
+AXES = [ea.Axis(), ea.Axis(b=2.0, a=-30.0, fc=10.0, offset=-1.0)]
+
+
+def run(seeds: int) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, cond in CONDITIONS.items():
+            hits: dict[str, list[int]] = {}
+            stat_hits: dict[str, list[int]] = {}
+            errors: dict[str, list[float]] = {}
+            t0 = time.time()
+            for seed in range(seeds):
+                axis = AXES[seed % len(AXES)]
+                path = os.path.join(tmp, "log.mcap")
+                ea.write(path, ea.simulate(axis, seed=seed, **{"duration": 6.0, **cond}))
+                r = identify(path, IdentifyOptions())
+                stat = r.statistical_interval95()
+                for p, true in ea.truth(axis).items():
+                    lo, hi = r.interval95[p]
+                    slo, shi = stat[p]
+                    hits.setdefault(p, []).append(int(lo <= true <= hi))
+                    stat_hits.setdefault(p, []).append(int(slo <= true <= shi))
+                    errors.setdefault(p, []).append(abs(r.parameters[p] / true - 1))
+            rows.append({"condition": name, "seeds": seeds, "seconds": time.time() - t0,
+                         "total": {p: sum(v) / len(v) for p, v in hits.items()},
+                         "statistical": {p: sum(v) / len(v) for p, v in stat_hits.items()},
+                         "max_error": {p: max(v) for p, v in errors.items()}})
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    args = ap.parse_args()
+    rows = run(args.seeds)
+    params = list(rows[0]["total"])
+    print("| condition | " + " | ".join(f"{p}: total (statistical)" for p in params) + " | largest error |")
+    print("| --- | " + " | ".join("---:" for _ in params) + " | --- |")
+    for r in rows:
+        cells = [f"{100 * r['total'][p]:.0f} % ({100 * r['statistical'][p]:.0f} %)" for p in params]
+        worst = ", ".join(f"{p} {100 * r['max_error'][p]:.2g} %" for p in params)
+        print(f"| {r['condition']} | " + " | ".join(cells) + f" | {worst} |")
+
+
+if __name__ == "__main__":
+    main()

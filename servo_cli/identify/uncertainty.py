@@ -1,0 +1,106 @@
+"""The systematic part of identify's intervals, and the sensitivity warnings.
+
+The block-robust standard errors (:mod:`.regression`) hold the random part of the error only.
+The equation-error fit also has deterministic errors that no amount of data averages out: the
+friction model is wrong near zero velocity (stiction, the dwell at a reversal, a sign jump
+between samples), the position noise biases ``b`` (errors in the acceleration column), and the
+filter ``H`` weighs the unmodelled dynamics differently at each ``k``. They are estimated by
+refitting the same log with one setting changed at a time, in the same pass over the log:
+
+- **k**: the fit at ``2 k`` (every filter at ``2 k``). The difference ``|theta(2k) - theta(k)|``
+  is the sensitivity to the filter constant (noise bias, which falls as ``k^-4``; the unmodelled
+  dynamics; the discretisation, which falls as ``(dt/k)^2``).
+- **selection**: the fit on a stricter selection of the samples near zero velocity (``4 x
+  --min-speed``, ``--max-low-weight / 5``): the bias of the friction model near zero velocity
+  falls as fewer such samples enter. Assuming the stricter selection at least halves that bias,
+  the bias of the fit is at most ``2 |theta(strict) - theta(k)|`` (:data:`SELECTION_FACTOR`).
+- **noise** (``b`` only): the predicted bias ``beta |b|`` of :mod:`.choose_k` (the position
+  noise's errors in variables at the chosen ``k``), a stated bound.
+
+The systematic part of each parameter is the root sum of squares of its sources (independent
+causes) and the printed 95 % interval is ``value +- (t_{0.975} stderr + systematic)``: the
+random part's 95 % half-width plus the bias bound. Derived parameters (``a`` of the asymmetric
+model, ``friction_static``, ...) get their systematic part the same way, from their values in
+each refit.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+#: The stricter selection: min_speed times this, max_low_weight divided by this.
+STRICT_SPEED_FACTOR = 4.0
+STRICT_WEIGHT_DIVISOR = 5.0
+#: The selection's difference, scaled to a bound on the bias (the stricter fit at least halves it).
+SELECTION_FACTOR = 2.0
+
+
+@dataclass
+class Uncertainty:
+    """Statistical and systematic parts of each parameter's 95 % interval."""
+
+    statistical: dict[str, float]  # 95 % half-width of the random part: t stderr
+    systematic: dict[str, float]  # bias bound (root sum of squares of the sources)
+    sources: dict[str, dict[str, float]]  # source -> parameter -> its contribution
+    notes: list[str] = field(default_factory=list)  # sources that could not be evaluated, and why
+    variants: dict = field(default_factory=dict)  # the settings of the refits
+
+    def half_width(self, name: str) -> float:
+        return self.statistical[name] + self.systematic.get(name, 0.0)
+
+    def interval(self, name: str, value: float) -> tuple[float, float]:
+        h = self.half_width(name)
+        return (value - h, value + h)
+
+    def as_dict(self) -> dict:
+        return {"statistical95": dict(self.statistical), "systematic": dict(self.systematic),
+                "total95": {n: self.half_width(n) for n in self.statistical},
+                "systematic_sources": {s: dict(v) for s, v in self.sources.items()},
+                "variants": dict(self.variants), "notes": list(self.notes),
+                "method": "total95 = t_0.975 stderr + systematic; systematic = root sum of squares of the "
+                          "sources: k = |theta(2k) - theta(k)|, selection = 2 |theta(strict) - theta(k)|, "
+                          "noise = the predicted position-noise bias of b"}
+
+
+def combine(values: dict[str, float], stderr: dict[str, float], t: float, refits: dict[str, dict[str, float] | None],
+            noise_bias: float | None = None) -> Uncertainty:
+    """The uncertainty of ``values`` from their standard errors and the refits' values
+    (``refits``: source name -> the refit's named parameters, None when it could not be made)."""
+    statistical = {n: t * stderr.get(n, math.nan) for n in values}
+    sources: dict[str, dict[str, float]] = {}
+    notes = []
+    for source, refit in refits.items():
+        if refit is None:
+            continue
+        scale = SELECTION_FACTOR if source == "selection" else 1.0
+        sources[source] = {n: scale * abs(refit[n] - v) for n, v in values.items() if n in refit}
+    if noise_bias is not None and math.isfinite(noise_bias) and "b" in values:
+        sources["noise"] = {"b": abs(noise_bias * values["b"])}
+    systematic = {}
+    for n in values:
+        parts = [src[n] for src in sources.values() if n in src and math.isfinite(src[n])]
+        systematic[n] = math.sqrt(sum(p * p for p in parts)) if parts else 0.0
+    return Uncertainty(statistical, systematic, sources, notes)
+
+
+def disagreement_warning(source: str, values: dict[str, float], stderr: dict[str, float],
+                         refit: dict[str, float], refit_stderr: dict[str, float], t: float, what: str) -> str | None:
+    """A warning naming the parameters whose refit (``source``: "k" or "selection") disagrees
+    with the fit beyond both 95 % intervals, or None."""
+    names = []
+    for n, v in values.items():
+        if n not in refit:
+            continue
+        reach = t * (stderr.get(n, math.nan) + refit_stderr.get(n, math.nan))
+        if math.isfinite(reach) and abs(refit[n] - v) > reach:
+            names.append(f"{n} {v:.5g} vs {refit[n]:.5g}")
+    if not names:
+        return None
+    return (f"{'; '.join(names)} at {what}: the fits disagree beyond their 95 % intervals (a systematic error: "
+            f"{_CAUSES[source]}); the printed intervals include it")
+
+
+_CAUSES = {
+    "k": "position noise, unmodelled dynamics or a force the model lacks, weighed differently by the filter",
+    "selection": "the friction model is wrong near zero velocity",
+}
