@@ -69,20 +69,23 @@ void check_scan(py::ssize_t n, const Ids& starts, double k, double dt, double om
 // by dy = (H1, H2)[e]; s^2 H x = (x_n - 2 y1 + y2)/k^2 takes the sample x_n itself, where e = 0,
 // so it is off by -(2 dy1 - dy2)/k^2: about -(h/k)^2/12 of the acceleration (+0.08 % on b at
 // k = 10 h, whatever h). The correction chain (held, constant k) filters e's mean
-// (h^2/12) x'' with x'' taken as the column s^2 H x itself (its low-frequency value, to second
-// order), and acc += (2 c1 - c2)/k^2, vel -= (c1 - c2)/k.
+// (h^2/12) x'' with x'' from the velocity estimate's chain, s^2/(k_v s + 1)^2 x (nearly x'' up to
+// 1/k_v, k_v = dt: the correction's content above 1/k matters too, for the a column), and
+// acc += (2 c1 - c2)/k^2, vel -= (c1 - c2)/k.
 class IdentificationChains {
  public:
   using Chain = servo_uio::DoublePoleChain<double>;
-  IdentificationChains(double k, double dt, int columns)
-      : k_(k), kv_(dt), dt_(dt), pos_({k, dt, Chain::Hold::linear}), vel_({dt, dt, Chain::Hold::linear}),
+  IdentificationChains(double k, double dt, int columns, double velocity_k)
+      : k_(k), kv_(velocity_k), dt_(dt), pos_({k, dt, Chain::Hold::linear}),
+        vel_({velocity_k, dt, Chain::Hold::linear}),
         volt_({k, dt, Chain::Hold::zero}), curv_({k, dt, Chain::Hold::zero}), low_({k, dt, Chain::Hold::linear}),
         strict_({k, dt, Chain::Hold::linear}),
         cols_(static_cast<std::size_t>(columns), Chain({k, dt, Chain::Hold::zero})) {}
 
-  static void check(double k, double dt, int columns) {
+  static void check(double k, double dt, int columns, double velocity_k) {
     if (columns < 1) throw py::value_error("columns must be >= 1");
-    for (const Chain::Params& p : {Chain::Params{k, dt, Chain::Hold::linear}, Chain::Params{dt, dt, Chain::Hold::linear}}) {
+    for (const Chain::Params& p : {Chain::Params{k, dt, Chain::Hold::linear},
+                                   Chain::Params{velocity_k, dt, Chain::Hold::linear}}) {
       const servo_uio::Status st = Chain::validate(p);
       if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
     }
@@ -117,7 +120,7 @@ class IdentificationChains {
       Chain::Interval lin, held, vlin, vheld;
       const double inv_k2 = 1.0 / (k_ * k_), inv_k = 1.0 / k_, fixed_curv = dt_ * dt_ / 12.0;
       for (py::ssize_t i = 0; i < n; ++i) {
-        double a, curv;
+        double a, curv;  // curv: h^2/12
         if (pd != nullptr) {
           Chain::discretise(k_, pd[i], lin, held);
           Chain::discretise(kv_, pd[i], vlin, vheld);
@@ -126,13 +129,13 @@ class IdentificationChains {
           vo.step(pu[i], held);
           a = pos.second_derivative();
           curv = pd[i] * pd[i] / 12.0;
-          cu.step(curv * a, held);
+          cu.step(curv * ve.second_derivative(), held);
         } else {
           pos.step(px[i]);
           ve.step(px[i]);
           vo.step(pu[i]);
           a = pos.second_derivative();
-          cu.step(fixed_curv * a);
+          cu.step(fixed_curv * ve.second_derivative());
         }
         pv[i] = pos.derivative() - (cu.first() - cu.second()) * inv_k;
         pa[i] = a + (2.0 * cu.first() - cu.second()) * inv_k2;
@@ -239,15 +242,17 @@ class IdentificationChains {
 void bind_identify_kernels(py::module_& m) {
   py::class_<IdentificationChains>(m, "IdentificationChains", R"pbdoc(The identification filters of one segment (SignalFilters).
 
-front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt), the
+front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = velocity_k,
+default dt), the
 position chain's outputs with the first-order hold's curvature correction;
 back(g, v, min_speed) over ready rows: (H g held per column, H 1(|v| < min_speed) linear).
 H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries across calls.)pbdoc")
-      .def(py::init([](double k, double dt, int columns) {
-             IdentificationChains::check(k, dt, columns);
-             return IdentificationChains(k, dt, columns);
+      .def(py::init([](double k, double dt, int columns, py::object velocity_k) {
+             const double kv = velocity_k.is_none() ? dt : velocity_k.cast<double>();
+             IdentificationChains::check(k, dt, columns, kv);
+             return IdentificationChains(k, dt, columns, kv);
            }),
-           py::arg("k"), py::arg("dt"), py::arg("columns"))
+           py::arg("k"), py::arg("dt"), py::arg("columns"), py::arg("velocity_k") = py::none())
       .def("reset_position", &IdentificationChains::reset_position, py::arg("x0"),
            "The position and velocity chains at rest at x0.")
       .def("reset_columns", &IdentificationChains::reset_columns, py::arg("g0"), py::arg("low0"),

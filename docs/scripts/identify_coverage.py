@@ -20,6 +20,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "identify"))
 
 import exact_axis as ea  # noqa: E402
+import numpy as np  # noqa: E402
 
 from servo_cli.identify.identify import IdentifyOptions, identify  # noqa: E402
 
@@ -31,7 +32,8 @@ CONDITIONS = {
     "10 kHz, 1 um encoder": dict(dt=1e-4, duration=4.0, resolution=1e-6),
     "10 kHz, 1 um encoder, jitter +-30 %": dict(dt=1e-4, duration=4.0, resolution=1e-6, jitter=0.3),
 }
-AXES = [ea.Axis(), ea.Axis(b=2.0, a=-30.0, fc=10.0, offset=-1.0)]
+#: Alternated over the seeds: Coulomb levels from 1 to 10 N against peak forces of ~100 N.
+AXES = [ea.Axis(), ea.Axis(b=2.0, a=-30.0, fc=10.0, offset=-1.0), ea.Axis(fc=1.0, offset=0.2)]
 
 
 def run(seeds: int) -> list[dict]:
@@ -41,6 +43,7 @@ def run(seeds: int) -> list[dict]:
             hits: dict[str, list[int]] = {}
             stat_hits: dict[str, list[int]] = {}
             errors: dict[str, list[float]] = {}
+            widths: dict[str, list[float]] = {}
             t0 = time.time()
             for seed in range(seeds):
                 axis = AXES[seed % len(AXES)]
@@ -54,10 +57,12 @@ def run(seeds: int) -> list[dict]:
                     hits.setdefault(p, []).append(int(lo <= true <= hi))
                     stat_hits.setdefault(p, []).append(int(slo <= true <= shi))
                     errors.setdefault(p, []).append(abs(r.parameters[p] / true - 1))
+                    widths.setdefault(p, []).append((hi - lo) / 2 / abs(true))
             rows.append({"condition": name, "seeds": seeds, "seconds": time.time() - t0,
                          "total": {p: sum(v) / len(v) for p, v in hits.items()},
                          "statistical": {p: sum(v) / len(v) for p, v in stat_hits.items()},
-                         "max_error": {p: max(v) for p, v in errors.items()}})
+                         "max_error": {p: max(v) for p, v in errors.items()},
+                         "median_width": {p: float(np.median(v)) for p, v in widths.items()}})
     return rows
 
 
@@ -67,12 +72,18 @@ def main() -> None:
     args = ap.parse_args()
     rows = run(args.seeds)
     params = list(rows[0]["total"])
-    print("| condition | " + " | ".join(f"{p}: total (statistical)" for p in params) + " | largest error |")
-    print("| --- | " + " | ".join("---:" for _ in params) + " | --- |")
+    print(f"Coverage of the truth by the 95 % intervals, total (statistical alone), {args.seeds} seeds each:\n")
+    print("| condition | " + " | ".join(f"`{p}`" for p in params) + " |")
+    print("| --- | " + " | ".join("---:" for _ in params) + " |")
     for r in rows:
         cells = [f"{100 * r['total'][p]:.0f} % ({100 * r['statistical'][p]:.0f} %)" for p in params]
-        worst = ", ".join(f"{p} {100 * r['max_error'][p]:.2g} %" for p in params)
-        print(f"| {r['condition']} | " + " | ".join(cells) + f" | {worst} |")
+        print(f"| {r['condition']} | " + " | ".join(cells) + " |")
+    print("\nLargest relative error / median relative half-width of the total interval:\n")
+    print("| condition | " + " | ".join(f"`{p}`" for p in params) + " |")
+    print("| --- | " + " | ".join("---:" for _ in params) + " |")
+    for r in rows:
+        cells = [f"{100 * r['max_error'][p]:.2g} % / {100 * r['median_width'][p]:.2g} %" for p in params]
+        print(f"| {r['condition']} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,8 @@ from servo_cli.replay.timing import REGULAR_TOLERANCE
 
 #: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt).
 LOOKAHEAD = 2
+#: The velocity estimate's filter constant, in sample times (LOOKAHEAD / 2 of them).
+VELOCITY_K_SAMPLES = LOOKAHEAD // 2
 #: A segment's first WARMUP_K * k seconds are not used (filters settling).
 WARMUP_K = 8.0
 #: A filtered sample is used when at most this share of its weight comes from low-speed input.
@@ -74,8 +76,12 @@ class SignalFilters:
     time; :meth:`push` returns the :class:`Rows` ready so far, :meth:`restart` ends a segment."""
 
     def __init__(self, model: FrictionModel, *, k: float, dt: float, min_speed: float,
-                 max_low_weight: float = MAX_LOW_WEIGHT, strict: tuple[float, float] | None = None) -> None:
+                 max_low_weight: float = MAX_LOW_WEIGHT, strict: tuple[float, float] | None = None,
+                 velocity_samples: int = VELOCITY_K_SAMPLES) -> None:
         self.model, self.k, self.dt = model, k, dt
+        #: The velocity estimate's k_v = velocity_samples dt, aligned 2 velocity_samples later.
+        self.velocity_samples = int(velocity_samples)
+        self.lookahead = 2 * self.velocity_samples
         self.min_speed, self.max_low_weight = min_speed, max_low_weight
         #: (min_speed, max_low_weight) of a stricter selection, marked in ``Rows.used_strict``.
         self.strict = strict
@@ -91,7 +97,7 @@ class SignalFilters:
         # k, held linear (s H x, s^2 H x); velocity estimate x, k_v = dt, linear (s/(k_v s+1)^2 x);
         # voltage u, k, zero hold (H u); the columns g, k, zero hold (H g); the low-speed
         # weight, k, linear (H 1(|v| < v_min)).
-        self.chains = _core.IdentificationChains(self.k, self.dt, self.columns)
+        self.chains = _core.IdentificationChains(self.k, self.dt, self.columns, self.velocity_samples * self.dt)
         self._pending: dict[str, np.ndarray] | None = None
         self._since_start = 0
         self._first = True  # the regressor filters start at the first row
@@ -100,7 +106,7 @@ class SignalFilters:
         self._last_time: float | None = None
 
     def restart(self) -> None:
-        """Ends the segment: its last LOOKAHEAD samples are dropped, the filters restart."""
+        """Ends the segment: its last ``lookahead`` samples are dropped, the filters restart."""
         self._make()
         self._new_segment = True
 
@@ -122,12 +128,12 @@ class SignalFilters:
         new = {"time": time, "x": x, "acc": acc, "vel": vel, "uf": uf, "v": vest, "d": d}
         if self._pending is not None:
             new = {key: np.concatenate([self._pending[key], val]) for key, val in new.items()}
-        n = len(new["x"]) - LOOKAHEAD
+        n = len(new["x"]) - self.lookahead
         if n <= 0:
             self._pending = new
             return None
         self._pending = {key: val[n:] for key, val in new.items()}
-        v = new["v"][LOOKAHEAD:LOOKAHEAD + n]
+        v = new["v"][self.lookahead:self.lookahead + n]
         xs = new["x"][:n]
         v0, x0 = self._last_vx if self._last_vx is not None else (float(v[0]), float(xs[0]))
         g = model_interval_means(self.model, np.r_[v0, v], np.r_[x0, xs])

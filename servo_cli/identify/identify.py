@@ -30,7 +30,7 @@ from servo_cli.identify import uncertainty
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
 from servo_cli.identify.uncertainty import STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
 from servo_cli.log.position_noise import stated_resolution
-from servo_cli.identify.filters import MAX_LOW_WEIGHT, Rows, SignalFilters, filter_columns
+from servo_cli.identify.filters import MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows, SignalFilters, filter_columns
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
 from servo_cli.identify.regression import BlockSums, Fit, evaluate, solve, t_quantile_975
 from servo_cli.log import LogReader, topics
@@ -198,7 +198,8 @@ class _Reader:
     metadata or the replay's probe (:func:`servo_cli.replay.timing.probe_dt`), and ``--k`` or
     :func:`.choose_k.choose_k` on the first HEAD_SAMPLES samples (held until then). With
     ``variants``, the refits of :mod:`.uncertainty` are summed in the same pass: the stricter
-    selection (``sums_strict``, the same filters) and every filter at ``2 k`` (``variant``).
+    selection (``sums_strict``, the same filters), every filter at ``2 k`` and the velocity
+    estimate at ``k_v = 2 dt`` (``refits``).
     Several logs (``--combine``) are read one after another by :meth:`next_log`: each starts
     its filters anew, the sums go on."""
 
@@ -213,7 +214,7 @@ class _Reader:
         self.filters: SignalFilters | None = None
         self.sums: BlockSums | None = None
         self.sums_strict: BlockSums | None = None
-        self.variant: _Variant | None = None
+        self.refits: dict[str, _Variant] = {}  # uncertainty's refits with their own filters
         self.k_choice: KChoice | None = None
         self.rows: list[Rows] = []
         self.kept = 0  # rows kept
@@ -250,8 +251,12 @@ class _Reader:
         self.sums = BlockSums(p)
         if self.variants:
             self.sums_strict = BlockSums(p)
-            self.variant = _Variant(SignalFilters(self.model, k=2 * k, dt=dt, min_speed=opts.min_speed,
-                                                  max_low_weight=opts.max_low_weight), BlockSums(p))
+            common = dict(dt=dt, min_speed=opts.min_speed, max_low_weight=opts.max_low_weight)
+            self.refits = {
+                "k": _Variant(SignalFilters(self.model, k=2 * k, **common), BlockSums(p)),
+                "velocity": _Variant(SignalFilters(self.model, k=k, velocity_samples=2 * VELOCITY_K_SAMPLES,
+                                                   **common), BlockSums(p)),
+            }
 
     def next_log(self, path: str) -> None:
         """Starts reading another run of the same axis (``--combine``): the filters restart,
@@ -267,8 +272,8 @@ class _Reader:
             self._offset = (math.floor(self._last_time / self.block) + 2) * self.block
         if self.filters is not None:
             self.filters.restart()
-            if self.variant is not None:
-                self.variant.filters.restart()
+            for refit in self.refits.values():
+                refit.filters.restart()
 
     def __call__(self, blk: dict) -> None:
         if self.filters is None:
@@ -329,13 +334,15 @@ class _Reader:
             sel = slice(s0, s1)
             if restart:
                 self.filters.restart()
-                if self.variant is not None:
-                    self.variant.filters.restart()
+                for refit in self.refits.values():
+                    refit.filters.restart()
             if not good[sel].all():  # a bad run: skipped (its segment restarts after it)
                 continue
             self._feed(self.filters.push(time[sel], x[sel], u_held[sel]))
-            if self.variant is not None:
-                self._feed_variant(self.variant.filters.push(time[sel], x[sel], u_held[sel]))
+            for refit in self.refits.values():
+                rows = refit.filters.push(time[sel], x[sel], u_held[sel])
+                if rows is not None:
+                    refit.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
 
     def _design(self, rows: Rows) -> list[np.ndarray]:
         """The design matrix [acc, vel, H g...] (no vel: asymmetric), not assembled."""
@@ -356,10 +363,6 @@ class _Reader:
                 self.keep = self.kept + len(rows.time) < KEEP_LIMIT
             self.rows.append(rows)
             self.kept += len(rows.time)
-
-    def _feed_variant(self, rows: Rows | None) -> None:
-        if rows is not None:
-            self.variant.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
 
     def timing(self) -> dict:
         """Which timing path the filters took (the replay's rule, per chunk)."""
@@ -651,13 +654,15 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
     refits: dict[str, tuple[dict, dict] | None] = {}
     notes = []
     if nonlinear:  # the nonlinear parameters held at their estimate: the linear part refitted
-        strict = _sums_from_signals(model, sig, rd.k, rd.dt, rd.block, design=False, used=sig.used_strict)[0] \
-            if sig is not None and sig.used_strict is not None else None
-        notes.append("k: the refit at 2 k is not made for the nonlinear models (stribeck, --ripple)")
-        variant = None
+        candidates = {"selection": _sums_from_signals(model, sig, rd.k, rd.dt, rd.block, design=False,
+                                                      used=sig.used_strict)[0]
+                      if sig is not None and sig.used_strict is not None else None}
+        notes.append("k, velocity: the refits with other filters are not made for the nonlinear models "
+                     "(stribeck, --ripple)")
     else:
-        strict, variant = rd.sums_strict, rd.variant.sums if rd.variant is not None else None
-    for source, sums in (("k", variant), ("selection", strict)):
+        candidates = {name: refit.sums for name, refit in rd.refits.items()}
+        candidates["selection"] = rd.sums_strict
+    for source, sums in candidates.items():
         if sums is None:
             continue
         if sums.samples < need or sums.blocks < 4:
@@ -673,7 +678,8 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
     unc.notes += notes
     strict_speed = STRICT_SPEED_FACTOR * rd.options.min_speed
     strict_weight = rd.options.max_low_weight / STRICT_WEIGHT_DIVISOR
-    unc.variants = {"k": 2 * rd.k, "selection": {"min_speed": strict_speed, "max_low_weight": strict_weight}}
+    unc.variants = {"k": 2 * rd.k, "velocity_k": 2 * VELOCITY_K_SAMPLES * rd.dt,
+                    "selection": {"min_speed": strict_speed, "max_low_weight": strict_weight}}
     what = {"k": f"k = {rd.k * 1e3:.4g} ms and 2k", "selection": f"the stricter selection (--min-speed "
             f"{strict_speed:g}, --max-low-weight {strict_weight:g})"}
     warnings = []

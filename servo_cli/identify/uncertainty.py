@@ -10,6 +10,10 @@ refitting the same log with one setting changed at a time, in the same pass over
 - **k**: the fit at ``2 k`` (every filter at ``2 k``). The difference ``|theta(2k) - theta(k)|``
   is the sensitivity to the filter constant (noise bias, which falls as ``k^-4``; the unmodelled
   dynamics; the discretisation, which falls as ``(dt/k)^2``).
+- **velocity**: the fit with the velocity estimate of the friction columns at ``k_v = 2 dt``
+  (read four samples later): where the friction jumps at a reversal depends on the velocity
+  between samples, and the smoother estimate moves the crossings by about as much as the
+  first's error (their mislocation grows with ``k_v``); ``|theta(2 k_v) - theta(k_v)|``.
 - **selection**: the fit on a stricter selection of the samples near zero velocity (``4 x
   --min-speed``, ``--max-low-weight / 5``): the bias of the friction model near zero velocity
   falls as fewer such samples enter. Assuming the stricter selection at least halves that bias,
@@ -17,9 +21,11 @@ refitting the same log with one setting changed at a time, in the same pass over
 - **noise** (``b`` only): the predicted bias ``beta |b|`` of :mod:`.choose_k` (the position
   noise's errors in variables at the chosen ``k``), a stated bound.
 
-The systematic part of each parameter is the root sum of squares of its sources (independent
-causes) and the printed 95 % interval is ``value +- (t_{0.975} stderr + systematic)``: the
-random part's 95 % half-width plus the bias bound. Derived parameters (``a`` of the asymmetric
+The systematic part of each parameter is the sum of its sources' bounds (not their root sum of
+squares: they are not independent, the velocity and the selection refits both probe the
+reversals; with the root sum of squares the coverage of ``b`` fell to 75 % on light-friction
+logs, docs/identify.md) and the printed 95 % interval is ``value +- (t_{0.975} stderr +
+systematic)``: the random part's 95 % half-width plus the bias bound. Derived parameters (``a`` of the asymmetric
 model, ``friction_static``, ...) get their systematic part the same way, from their values in
 each refit.
 """
@@ -40,7 +46,7 @@ class Uncertainty:
     """Statistical and systematic parts of each parameter's 95 % interval."""
 
     statistical: dict[str, float]  # 95 % half-width of the random part: t stderr
-    systematic: dict[str, float]  # bias bound (root sum of squares of the sources)
+    systematic: dict[str, float]  # bias bound (the sum of the sources' bounds)
     sources: dict[str, dict[str, float]]  # source -> parameter -> its contribution
     notes: list[str] = field(default_factory=list)  # sources that could not be evaluated, and why
     variants: dict = field(default_factory=dict)  # the settings of the refits
@@ -57,9 +63,10 @@ class Uncertainty:
                 "total95": {n: self.half_width(n) for n in self.statistical},
                 "systematic_sources": {s: dict(v) for s, v in self.sources.items()},
                 "variants": dict(self.variants), "notes": list(self.notes),
-                "method": "total95 = t_0.975 stderr + systematic; systematic = root sum of squares of the "
-                          "sources: k = |theta(2k) - theta(k)|, selection = 2 |theta(strict) - theta(k)|, "
-                          "noise = the predicted position-noise bias of b"}
+                "method": "total95 = t_0.975 stderr + systematic; systematic = the sum of the sources' "
+                          "bounds: k = |theta(2k) - theta(k)|, velocity = |theta(k_v = 2 dt) - theta|, "
+                          "selection = 2 |theta(strict) - theta(k)|, noise = the predicted position-noise "
+                          "bias of b"}
 
 
 def combine(values: dict[str, float], stderr: dict[str, float], t: float, refits: dict[str, dict[str, float] | None],
@@ -79,7 +86,7 @@ def combine(values: dict[str, float], stderr: dict[str, float], t: float, refits
     systematic = {}
     for n in values:
         parts = [src[n] for src in sources.values() if n in src and math.isfinite(src[n])]
-        systematic[n] = math.sqrt(sum(p * p for p in parts)) if parts else 0.0
+        systematic[n] = sum(parts)
     return Uncertainty(statistical, systematic, sources, notes)
 
 

@@ -2,9 +2,10 @@
 noise on the position, from the samples alone (used to choose filter constants from a log).
 
 - **Resolution** ``q``: the log's ``encoder_resolution`` metadata when it has one; else found
-  from the samples: the smallest non-zero step, accepted when (nearly) every sample lies on its
-  lattice (``(x - x0)/q`` within :data:`LATTICE_TOLERANCE` of an integer for at least
-  :data:`LATTICE_SHARE` of the samples). A position that is not quantised has ``q = 0``.
+  from the samples: the smallest of the few smallest distinct non-zero steps on whose lattice
+  nearly every sample lies (``x/q`` within :data:`LATTICE_TOLERANCE` of an integer plus a
+  common offset for at least :data:`LATTICE_SHARE` of the samples). A position that is not
+  quantised has ``q = 0``.
 - **Noise** ``sigma``: the robust spread (median absolute deviation) of the third and of the
   fourth divided differences of the samples, each normalised to the noise's own gain, so that
   white noise of standard deviation sigma gives sigma (on a regular clock: ``Delta^3 x /
@@ -25,6 +26,8 @@ import numpy as np
 LATTICE_TOLERANCE = 1e-3
 #: The share of samples that must be on the lattice for the position to count as quantised.
 LATTICE_SHARE = 0.99
+#: The smallest distinct steps tried as the resolution.
+LATTICE_CANDIDATES = 5
 #: MAD / this = the standard deviation of a normal distribution.
 MAD_NORMAL = 0.6744897501960817
 
@@ -50,22 +53,27 @@ class PositionNoise:
 
 
 def lattice_resolution(x: np.ndarray) -> float:
-    """The encoder resolution the samples lie on, or 0 when they lie on none."""
+    """The encoder resolution the samples lie on, or 0 when they lie on none: the smallest of
+    the few smallest distinct non-zero steps on whose lattice (any offset) at least
+    LATTICE_SHARE of the samples lie (a stray sample off the lattice makes a step that is no
+    resolution, and moves no origin)."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if len(x) < 3:
         return 0.0
     d = np.abs(np.diff(x))
-    d = d[d > 0]
-    if not len(d):
-        return 0.0
-    q = float(d.min())
-    span = float(np.max(np.abs(x - x[0])))
-    if q <= 0 or not math.isfinite(span) or span / q > 2 ** 52:
-        return 0.0
-    r = (x - x[0]) / q
-    on = np.abs(r - np.rint(r)) <= LATTICE_TOLERANCE
-    return q if float(np.mean(on)) >= LATTICE_SHARE else 0.0
+    d = np.unique(d[d > 0])
+    for q in d[:LATTICE_CANDIDATES]:
+        q = float(q)
+        span = float(np.max(np.abs(x - x[0])))
+        if not (q > 0 and math.isfinite(span)) or span / q > 2 ** 40:
+            continue
+        phase = 2 * np.pi * ((x - x[0]) / q)
+        origin = float(np.angle(np.mean(np.exp(1j * phase))))  # the lattice's offset (circular mean)
+        off = np.abs(np.angle(np.exp(1j * (phase - origin)))) / (2 * np.pi)
+        if float(np.mean(off <= LATTICE_TOLERANCE)) >= LATTICE_SHARE:
+            return q
+    return 0.0
 
 
 def divided_difference_noise(t: np.ndarray, x: np.ndarray, order: int) -> float:

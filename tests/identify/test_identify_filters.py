@@ -66,9 +66,9 @@ def test_signal_filters_hold_the_voltage_and_ramp_the_position():
     """SignalFilters' rows: uf = H u with u held over the interval ending at each sample (scipy
     ZOH, one sample earlier), vel = s H x and acc = s^2 H x with x linear between samples (scipy
     FOH of x - x[0]: the filters start at rest at the first position), plus the first-order
-    hold's curvature correction: the interpolant's excess mean (dt^2/12) x'', taken as
-    (dt^2/12) acc, held, through (2 k s + 1)/(k s + 1)^2 / k^2 (acc) and -k s/(k s + 1)^2 / k
-    (vel) (scipy ZOH, one sample earlier)."""
+    hold's curvature correction: the interpolant's excess mean (dt^2/12) x'', x'' taken as
+    s^2/(dt s + 1)^2 x (FOH), held, through (2 k s + 1)/(k s + 1)^2 / k^2 (acc) and
+    -k s/(k s + 1)^2 / k (vel) (scipy ZOH, one sample earlier)."""
     from servo_cli.identify.filters import SignalFilters
     from servo_cli.identify.models import FrictionModel
 
@@ -82,7 +82,8 @@ def test_signal_filters_hold_the_voltage_and_ramp_the_position():
     ref_u = _scipy([1.0], u, "zoh")
     np.testing.assert_allclose(rows.uf[:-1], ref_u[1:m], rtol=0, atol=1e-12 * np.max(np.abs(ref_u)))
     acc_foh = _scipy([1.0, 0.0, 0.0], x - x[0], "foh")
-    curvature = DT * DT / 12 * acc_foh
+    b, a, _ = cont2discrete(([1.0, 0.0, 0.0], [DT * DT, 2 * DT, 1.0]), DT, method="foh")
+    curvature = DT * DT / 12 * lfilter(np.ravel(b), a, x - x[0])
     acc_ref = acc_foh + np.r_[_scipy([2 * K, 1.0], curvature, "zoh")[1:], 0.0] / K ** 2
     vel_ref = _scipy([1.0, 0.0], x - x[0], "foh") - np.r_[_scipy([K, 0.0], curvature, "zoh")[1:], 0.0] / K
     for got, ref in ((rows.vel, vel_ref[:m]), (rows.acc, acc_ref[:m])):
