@@ -15,7 +15,8 @@ share. ``beta`` falls steeply with ``k`` (about ``k^-4``). The chosen ``k`` is t
 :data:`BIAS_BOUND` (0.2 %), up to the largest that still leaves the log
 :data:`MIN_BLOCKS` blocks of ``50 k``; when none meets the bound, the one with the smallest
 ``beta`` is taken and a warning says how large it is. ``beta`` is measured on the log's first
-:data:`HEAD_SAMPLES` usable samples (their intervals as they come: the per-interval filters).
+:data:`HEAD_SAMPLES` usable samples (their intervals as they come: the per-interval filters),
+the noise on the first :data:`NOISE_SAMPLES` of the longest gap-free segment among them.
 With ``--k`` given, the same ``beta`` is reported for that ``k``.
 """
 from __future__ import annotations
@@ -38,6 +39,8 @@ K_STEPS_PER_OCTAVE = 4
 MIN_BLOCKS = 8
 #: k is measured on at most this many samples from the log's start.
 HEAD_SAMPLES = 400_000
+#: The position noise is measured on at most this many samples (of the head's longest segment).
+NOISE_SAMPLES = 100_000
 
 
 @dataclass
@@ -113,11 +116,10 @@ def choose_k(segments: list[tuple[np.ndarray, np.ndarray]], dt: float, duration:
     """The filter constant: ``k_option`` when given (with its predicted bias), else chosen from
     the head ``segments`` (``(time [s], position)`` per segment without gaps) of a log of
     ``duration`` seconds; ``resolution``: the log's stated encoder resolution (None: found)."""
-    t_all = np.concatenate([t for t, _ in segments]) if segments else np.empty(0)
-    x_all = np.concatenate([x for _, x in segments]) if segments else np.empty(0)
-    longest = max(segments, key=lambda s: len(s[1])) if segments else (t_all, x_all)
-    noise = measure(longest[0], longest[1], resolution,
-                    "metadata" if resolution is not None else "samples") if len(longest[1]) >= 16 else None
+    longest = max(segments, key=lambda s: len(s[1])) if segments else (np.empty(0), np.empty(0))
+    t_n, x_n = longest[0][:NOISE_SAMPLES], longest[1][:NOISE_SAMPLES]
+    noise = measure(t_n, x_n, resolution, "metadata" if resolution is not None else "samples") \
+        if len(x_n) >= 16 else None
     if k_option is not None:
         bias = predicted_bias(noise, segments, k_option, dt) if noise is not None else math.nan
         out = KChoice(k_option, "option", bias, noise, f"k = {_ms(k_option)} (--k)")
