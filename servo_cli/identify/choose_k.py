@@ -56,8 +56,9 @@ class KChoice:
     candidates: list[tuple[float, float]] = field(default_factory=list)  # (k, beta)
 
     def as_dict(self) -> dict:
-        out = {"k": self.k, "source": self.source, "predicted_bias_b": self.bias, "bias_bound": BIAS_BOUND,
-               "reason": self.reason}
+        out = {"k": self.k, "source": self.source,
+               "predicted_bias_b": self.bias if math.isfinite(self.bias) else None,  # None: unknown, or all noise
+               "bias_bound": BIAS_BOUND, "reason": self.reason}
         if self.noise is not None:
             out.update({"encoder_resolution": self.noise.resolution,
                         "encoder_resolution_source": self.noise.resolution_source,

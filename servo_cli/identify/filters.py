@@ -63,12 +63,14 @@ class Rows:
     used: np.ndarray  # bool: enters the regression
     restart: bool  # True when these rows start a new segment
     used_strict: np.ndarray | None = None  # bool: enters the stricter selection (sensitivity check)
+    intervals: np.ndarray | None = None  # [s] the interval ending at each row, when filtered per interval
 
     def head(self, n: int) -> "Rows":
         """The first ``n`` rows."""
         return Rows(time=self.time[:n], position=self.position[:n], velocity=self.velocity[:n], acc=self.acc[:n],
                     vel=self.vel[:n], uf=self.uf[:n], columns=self.columns[:n], used=self.used[:n],
-                    restart=self.restart, used_strict=None if self.used_strict is None else self.used_strict[:n])
+                    restart=self.restart, used_strict=None if self.used_strict is None else self.used_strict[:n],
+                    intervals=None if self.intervals is None else self.intervals[:n])
 
 
 class SignalFilters:
@@ -141,8 +143,8 @@ class SignalFilters:
         if self._first:
             self.chains.reset_columns(g[0], 1.0)  # the start counts as low speed: excluded until it decays
             self._first = False
-        out = self.chains.back(g, v, self.min_speed, self._intervals(new["d"][:n]),
-                               None if self.strict is None else self.strict[0])
+        row_intervals = self._intervals(new["d"][:n])
+        out = self.chains.back(g, v, self.min_speed, row_intervals, None if self.strict is None else self.strict[0])
         cols, w = out[0], out[1]
         index = self._since_start + np.arange(n)
         self._since_start += n
@@ -152,7 +154,7 @@ class SignalFilters:
         restart, self._new_segment = self._new_segment, False
         return Rows(time=new["time"][:n], position=xs, velocity=v, acc=new["acc"][:n], vel=new["vel"][:n],
                     uf=new["uf"][:n], columns=cols.reshape(n, self.columns), used=used, restart=restart,
-                    used_strict=used_strict)
+                    used_strict=used_strict, intervals=row_intervals)
 
 
     def _intervals(self, d: np.ndarray) -> np.ndarray | None:

@@ -28,7 +28,7 @@ from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify import uncertainty
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
-from servo_cli.identify.uncertainty import STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
+from servo_cli.identify.uncertainty import REFIT_SAMPLES, STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
 from servo_cli.log.position_noise import stated_resolution
 from servo_cli.identify.filters import MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows, SignalFilters, filter_columns
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
@@ -116,9 +116,8 @@ class IdentifyResult:
                 for n, v in self.parameters.items()}
 
     def as_dict(self) -> dict:
-        return {
+        out = {
             "source": self.source,
-            "runs": list(self.runs or [self.source]),
             "parameters": dict(self.parameters),
             "stderr": dict(self.stderr),
             "interval95": {k: list(v) for k, v in self.interval95.items()},
@@ -137,6 +136,9 @@ class IdentifyResult:
             "excluded": list(self.excluded),
             "warnings": list(self.warnings),
         }
+        if len(self.runs) > 1:  # --combine: the runs fitted
+            out["runs"] = list(self.runs)
+        return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -215,6 +217,8 @@ class _Reader:
         self.sums: BlockSums | None = None
         self.sums_strict: BlockSums | None = None
         self.refits: dict[str, _Variant] = {}  # uncertainty's refits with their own filters
+        self.sums_head: BlockSums | None = None  # the fit's rows over the refits' part of the log
+        self.refitting = variants  # the refits take the first REFIT_SAMPLES samples
         self.k_choice: KChoice | None = None
         self.rows: list[Rows] = []
         self.kept = 0  # rows kept
@@ -251,6 +255,7 @@ class _Reader:
         self.sums = BlockSums(p)
         if self.variants:
             self.sums_strict = BlockSums(p)
+            self.sums_head = BlockSums(p)
             common = dict(dt=dt, min_speed=opts.min_speed, max_low_weight=opts.max_low_weight)
             self.refits = {
                 "k": _Variant(SignalFilters(self.model, k=2 * k, **common), BlockSums(p)),
@@ -339,10 +344,13 @@ class _Reader:
             if not good[sel].all():  # a bad run: skipped (its segment restarts after it)
                 continue
             self._feed(self.filters.push(time[sel], x[sel], u_held[sel]))
-            for refit in self.refits.values():
-                rows = refit.filters.push(time[sel], x[sel], u_held[sel])
-                if rows is not None:
-                    refit.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
+            if self.refitting:
+                for refit in self.refits.values():
+                    rows = refit.filters.push(time[sel], x[sel], u_held[sel])
+                    if rows is not None:
+                        refit.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
+        if self.refitting and self.samples >= REFIT_SAMPLES:
+            self.refitting = False  # the refits' part of the log ends here (their filters' last rows pending)
 
     def _design(self, rows: Rows) -> list[np.ndarray]:
         """The design matrix [acc, vel, H g...] (no vel: asymmetric), not assembled."""
@@ -355,7 +363,8 @@ class _Reader:
             self.max_speed = max(self.max_speed, float(np.max(np.abs(rows.velocity))))
         design = self._design(rows)
         self.sums.add_rows(rows.time, self.block, design, rows.uf, rows.used)
-        if self.sums_strict is not None:
+        if self.refitting and self.sums_head is not None:  # the refits' part of the log
+            self.sums_head.add_rows(rows.time, self.block, design, rows.uf, rows.used)
             self.sums_strict.add_rows(rows.time, self.block, design, rows.uf, rows.used_strict)
         if self.keep:
             if not self.required:  # the check needs only the first KEEP_LIMIT rows
@@ -425,13 +434,13 @@ def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
     """Reads a log (and, with ``also``, more runs of the same axis into the same sums) into a
     :class:`_Reader`; returns it and the replay results (one per log)."""
     info = _replay_options(path, options)
+    infos = [_replay_options(os.fspath(other), options) for other in also]
     reader = _Reader(model, options, keep, required, path=path, variants=variants, dt=info.dt,
-                     duration=info.duration, resolution=info.resolution)
+                     duration=info.duration + sum(i.duration for i in infos), resolution=info.resolution)
     results = [replay(path, info.ropts, sink=reader, on_progress=on_progress)]
     reader.finish()
-    for other in also:
+    for other, info in zip(also, infos):
         other = os.fspath(other)
-        info = _replay_options(other, options)
         if info.dt is not None and reader.dt is not None and abs(info.dt / reader.dt - 1) > REGULAR_TOLERANCE:
             raise ServoCliError(f"{other}: sample time {info.dt:g} s differs from {path}'s {reader.dt:g} s: "
                                 f"--combine needs runs at one sample time")
@@ -662,6 +671,13 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
     else:
         candidates = {name: refit.sums for name, refit in rd.refits.items()}
         candidates["selection"] = rd.sums_strict
+    head = None  # the fit over the refits' part of the log, when they stopped before its end
+    if not nonlinear and rd.sums_head is not None and rd.sums_head.samples < rd.sums.samples:
+        head_fit = solve(rd.sums_head)
+        if rd.sums_head.blocks >= 4 and not head_fit.rank_deficient:
+            head = named_parameters(model, head_fit.theta, head_fit.cov, {})[0]
+            notes.append(f"k, velocity, selection: refitted on the first {REFIT_SAMPLES} samples of the log, "
+                         f"against the fit of the same samples")
     for source, sums in candidates.items():
         if sums is None:
             continue
@@ -673,6 +689,9 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
             notes.append(f"{source}: the refit is singular")
             continue
         refits[source] = named_parameters(model, f.theta, f.cov, {})
+        if head is not None:  # the difference on the same samples, applied to the fit
+            refits[source] = ({n: values[n] + v - head[n] for n, v in refits[source][0].items() if n in head},
+                              refits[source][1])
     noise_bias = rd.k_choice.bias if rd.k_choice is not None else None
     unc = uncertainty.combine(values, errors, t, {s: r[0] for s, r in refits.items()}, noise_bias)
     unc.notes += notes

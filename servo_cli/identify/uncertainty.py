@@ -18,6 +18,10 @@ refitting the same log with one setting changed at a time, in the same pass over
   --min-speed``, ``--max-low-weight / 5``): the bias of the friction model near zero velocity
   falls as fewer such samples enter. Assuming the stricter selection at least halves that bias,
   the bias of the fit is at most ``2 |theta(strict) - theta(k)|`` (:data:`SELECTION_FACTOR`).
+On a log longer than :data:`REFIT_SAMPLES` samples the refits take its first
+``REFIT_SAMPLES`` and are compared with the fit of the same samples (the time of a long log's
+identification stays about that of one fit).
+
 - **noise** (``b`` only): the predicted bias ``beta |b|`` of :mod:`.choose_k` (the position
   noise's errors in variables at the chosen ``k``), a stated bound.
 
@@ -34,6 +38,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+#: The refits take at most the log's first this many samples
+#: (200 s at 10 kHz: all of most logs); on a longer log their difference to the fit of the same
+#: samples is the bound (the bias of a stationary log is the same over all of it).
+REFIT_SAMPLES = 2_000_000
 #: The stricter selection: min_speed times this, max_low_weight divided by this.
 STRICT_SPEED_FACTOR = 4.0
 STRICT_WEIGHT_DIVISOR = 5.0

@@ -595,3 +595,77 @@ MUTANTS += [  # issue 15: the clean-block shortcuts of _Run.process and the trut
       equivalent="the next block's first time then differs from the buffer's, so the searchsorted path runs and "
                  "trims the buffer itself: the same truth values, only slower"),
 ]
+
+P = "cpp/python/identify_kernels.cpp"
+PY_ID_T = ["tests/identify/test_identify_filters.py", "tests/identify/test_identify_timing.py"]
+MUTANTS += [  # issue 20: identify per interval, the curvature correction, k from the log, the systematic part
+    m("id-curvature-twelfth", P, "fixed_curv = dt_ * dt_ / 12.0", "fixed_curv = dt_ * dt_ / 12.12",
+      "curvature correction h^2/12 -> h^2/12.12 (1 %)", pytest=PY_ID_T),
+    m("id-curvature-interval-twelfth", P, "curv = pd[i] * pd[i] / 12.0;", "curv = pd[i] * pd[i] / 12.12;",
+      "per-interval curvature correction 1 % smaller", pytest=PY_ID_T),
+    m("id-curvature-acc-gain", P, "pa[i] = a + (2.0 * cu.first() - cu.second()) * inv_k2;",
+      "pa[i] = a + (2.02 * cu.first() - cu.second()) * inv_k2;", "acc correction 2 c1 -> 2.02 c1", pytest=PY_ID_T),
+    m("id-curvature-vel-sign", P, "pv[i] = pos.derivative() - (cu.first() - cu.second()) * inv_k;",
+      "pv[i] = pos.derivative() + (cu.first() - cu.second()) * inv_k;", "vel correction with the wrong sign",
+      pytest=PY_ID_T),
+    m("id-curvature-x2-source", P, "cu.step(fixed_curv * ve.second_derivative());", "cu.step(fixed_curv * a);",
+      "curvature correction fed with the filtered acc instead of the velocity chain's x''", pytest=PY_ID_T),
+    m("id-interval-velocity-fixed", P, "Chain::discretise(kv_, pd[i], vlin, vheld);",
+      "Chain::discretise(kv_, dt_, vlin, vheld);", "per-interval path: the velocity chain at the fixed dt",
+      pytest=PY_ID_T),
+    m("id-interval-columns-fixed", P, "          Chain::discretise(k_, pd[i], lin, held);\n          for (py::ssize_t j = 0;",
+      "          Chain::discretise(k_, dt_, lin, held);\n          for (py::ssize_t j = 0;",
+      "per-interval path: the column chains at the fixed dt", pytest=PY_ID_T),
+    m("id-interval-limit", "cpp/include/servo_uio/identification_filters.hpp",
+      "static constexpr double kMaxIntervalRatio = 2.0;", "static constexpr double kMaxIntervalRatio = 1.99;",
+      "per-interval steps refused just below 2 k", ctest=["test_identification_filters"], pytest=PY_ID_T),
+]
+P = "servo_cli/identify/filters.py"
+MUTANTS += [
+    m("id-regular-tolerance", P, "return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE",
+      "return None if abs(lo - 1) <= 3 * REGULAR_TOLERANCE and abs(hi - 1) <= 3 * REGULAR_TOLERANCE",
+      "identify's fixed-dt path for intervals up to 0.3 % off", pytest=PY_ID_T),
+    m("id-first-interval", P, "            d[0] = self.dt  # the segment's first sample: the chains rest there",
+      "            d[0] = 1.5 * self.dt", "a segment's first interval 1.5 dt", pytest=PY_ID_T,
+      equivalent="the chains rest at the first sample (position chain at x0, the columns' chain at g0, the voltage "
+                 "chain's input held): its interval changes only the voltage chain's first step, in the warm-up"),
+]
+P = "servo_cli/identify/uncertainty.py"
+PY_UNC = ["tests/identify/test_identify_intervals.py"]
+MUTANTS += [
+    m("unc-selection-factor", P, "SELECTION_FACTOR = 2.0", "SELECTION_FACTOR = 2.02", "selection bound 2 -> 2.02 x",
+      pytest=PY_UNC),
+    m("unc-sum-to-max", P, "        systematic[n] = sum(parts)", "        systematic[n] = max(parts, default=0.0)",
+      "the systematic part the largest source instead of the sum", pytest=PY_UNC),
+    m("unc-noise-bias", P, 'sources["noise"] = {"b": abs(noise_bias * values["b"])}',
+      'sources["noise"] = {"b": abs(1.01 * noise_bias * values["b"])}', "noise bias bound 1 % larger", pytest=PY_UNC),
+    m("unc-disagreement-reach", P, "reach = t * (stderr.get(n, math.nan) + refit_stderr.get(n, math.nan))",
+      "reach = t * stderr.get(n, math.nan)", "the k warning against the fit's interval only", pytest=PY_UNC),
+]
+P = "servo_cli/identify/identify.py"
+MUTANTS += [
+    m("id-combine-block-gap", P, "self._offset = (math.floor(self._last_time / self.block) + 2) * self.block",
+      "self._offset = self._last_time", "--combine: a run's times right after the last, blocks shared",
+      pytest=PY_UNC),
+    m("id-combine-restart", P, "        self.last_t = None\n        self.t0 = None\n", "        self.t0 = None\n",
+      "--combine: the next run's first interval taken from the last run (a gap, so a restart anyway)",
+      pytest=PY_UNC, equivalent="the interval from the last run's last sample is far over 1.5 dt: a gap, which "
+                                "restarts the filters as next_log does"),
+]
+P = "servo_cli/log/position_noise.py"
+PY_K = ["tests/identify/test_choose_k.py"]
+MUTANTS += [
+    m("noise-dd-normalised", P, "z = value / np.sqrt(np.sum(coef * coef, axis=1))", "z = value / np.sum(np.abs(coef), axis=1)",
+      "divided differences normalised by the sum of |coef| (not the noise gain)", pytest=PY_K),
+    m("noise-quantisation-floor", P, "sigma = max(sigma, resolution / math.sqrt(12.0))", "sigma = max(sigma, resolution / 12.0)",
+      "the quantisation noise q/12 instead of q/sqrt(12)", pytest=PY_K),
+    m("noise-lattice-share", P, "LATTICE_SHARE = 0.99", "LATTICE_SHARE = 0.996", "lattice needs 99.6 % of samples",
+      pytest=PY_K),
+]
+P = "servo_cli/identify/choose_k.py"
+MUTANTS += [
+    m("choosek-first-meeting", P, "        if math.isfinite(beta) and beta <= BIAS_BOUND:",
+      "        if math.isfinite(beta) and beta <= 2 * BIAS_BOUND:", "k chosen at twice the bias bound", pytest=PY_K),
+    m("choosek-noise-gain-impulse", P, "    x[1] = 1.0\n", "    x[1] = 1.01\n", "noise gain from an impulse of 1.01",
+      pytest=PY_K),
+]
