@@ -6,15 +6,16 @@ import math
 
 import click
 
-from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options
+from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, window_options
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file, check_output
 from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
-from servo_cli.identify.fleet import identify_many, write_parameter_table
+from servo_cli.identify.fleet import identify_many, identify_record, write_parameter_table
 from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.identify.model_output import model_text
 from servo_cli.identify.models import FRICTION_MODELS
+from servo_cli.log.window import TimeWindow
 from servo_cli.replay.many import expand_logs, output_paths
 
 
@@ -63,17 +64,20 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
               help="Voltage signal (default: from the log's metadata).")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit.")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input is G times the logged voltage.")
+@window_options("Identify from")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def identify_command(logs, output, summary, force, friction, ripple, validate, k, min_speed, max_low_weight, plot_path,
-                     position, voltage, position_scale, voltage_gain, as_json, workers, scheduler, backend, quiet):
+                     position, voltage, position_scale, voltage_gain, start, end, as_json, workers, scheduler, backend,
+                     quiet):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
+    TimeWindow.of(start, end)  # checked before any log is read
     paths = expand_logs(logs)
     options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=min_speed,
                               max_low_weight=max_low_weight, position=position,
                               voltage=voltage, position_scale=position_scale, voltage_gain=voltage_gain,
-                              keep_signals=plot_path is not None)
+                              keep_signals=plot_path is not None, start=start, end=end)
     if len(paths) > 1 or summary is not None:
         if validate or plot_path is not None:
             raise click.UsageError("--validate and --plot take a single log (without --summary)")
@@ -97,7 +101,7 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
     try:
         text = None if output is None else model_text(result)
     except ServoCliError:  # not a model a reader would accept: show the fit and its warnings, then fail
-        _show(result, as_json, None, None)
+        _show(result, options, as_json, None, None)
         raise
     if text is not None:
         with atomic_file(output, "w") as fh:
@@ -109,19 +113,21 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
 
         with atomic_file(plot_path) as fh, matplotlib.rc_context({"savefig.format": fmt}):
             plot_identification(result, fh)
-    _show(result, as_json, output, plot_path)
+    _show(result, options, as_json, output, plot_path)
 
 
-def _show(result, as_json: bool, output, plot_path) -> None:
+def _show(result, options, as_json: bool, output, plot_path) -> None:
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(json.dumps(identify_record(result, options)))
     else:
-        _print(result, output, plot_path)
+        _print(result, output, plot_path, TimeWindow.of(options.start, options.end))
 
 
-def _print(result, output, plot_path) -> None:
+def _print(result, output, plot_path, window=None) -> None:
     click.echo(f"{result.source}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
                f"(k = {result.k:g} s, dt = {result.dt:g} s)")
+    if window is not None:
+        click.echo(f"window: {window.describe()} (seconds from the log's start; the filters start at its first sample)")
     click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''}")
     click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>12} {'95 % interval':>32}")
     for name, value in result.parameters.items():

@@ -40,6 +40,22 @@ def parallel_options(scope: str = ""):
     return decorate
 
 
+def window_options(what: str = "Replay"):
+    """``--start`` and ``--end`` [s]: a time window from the log's start (servo_cli.log.window);
+    ``what`` begins their help, e.g. ``"Replay"``."""
+
+    def decorate(func):
+        func = click.option("--end", "end", type=float, default=None, metavar="SECONDS",
+                            help=f"{what} only the samples at most this long after the log's start [s] "
+                                 "(included; default: to the log's end).")(func)
+        func = click.option("--start", "start", type=float, default=None, metavar="SECONDS",
+                            help=f"{what} only the samples at least this long after the log's start [s] "
+                                 "(included; the log's start is its first sample).")(func)
+        return func
+
+    return decorate
+
+
 @contextmanager
 def log_damage_warnings() -> Iterator[None]:
     """Within the block, each damaged (truncated) log that is opened prints one line on stderr,

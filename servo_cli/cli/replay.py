@@ -13,7 +13,8 @@ from servo_cli.common.progress import Progress
 from servo_cli.replay.pipeline import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.output import output_kind
 from servo_cli.replay.fleet import write_summary
-from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, parse_estimators
+from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, parse_estimators, window_options
+from servo_cli.log.window import TimeWindow
 
 
 @click.command(epilog="""\b
@@ -70,22 +71,26 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--smo-k", "smo_k", type=float, default=None, help="SMO filter constant [s] (default k).")
 @click.option("--uio-form", type=click.Choice(UIO_FORMS), default="position", show_default=True,
               help="UIO from the position (second-order filters) or from the differenced velocity (5).")
-@click.option("--t-min", type=float, default=0.1, show_default=True, help="Metrics window start [s].")
+@click.option("--t-min", type=float, default=0.1, show_default=True,
+              help="Statistics and metrics over t >= T_MIN after the estimators' start (the log's or the window's "
+                   "first sample) [s].")
 @click.option("--pair-tolerance", type=float, default=None,
               help="Max time between paired position and voltage samples [s] (default dt/4).")
 @click.option("--max-position", type=float, default=1e3, show_default=True,
               help="A sample with |position| above this [m] is bad: not fed, the estimate held, reported.")
 @click.option("--max-voltage", type=float, default=1e6, show_default=True,
               help="A sample with |voltage| (after the gain) above this is bad, likewise.")
+@window_options("Replay")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
-                   model_path, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, as_json,
-                   workers, scheduler, backend, quiet):
+                   model_path, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, start, end,
+                   as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
+    TimeWindow.of(start, end)  # checked before any log is read
     paths = expand_logs(logs)
     model, a, b = _with_model(model_path, a, b)
     options = ReplayOptions(
@@ -93,7 +98,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         position_scale=position_scale, voltage_gain=voltage_gain,
         parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
-        max_position=max_position, max_voltage=max_voltage, model=model,
+        max_position=max_position, max_voltage=max_voltage, model=model, start=start, end=end,
     )
     if len(paths) > 1 or summary is not None:
         _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min,
@@ -119,6 +124,10 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
 def _print_result(result, t_min: float) -> None:
     """The printed summary of one replay."""
     click.echo(f"{result.source}: {result.samples} samples at {result.rate_hz:.6g} Hz ({result.duration:.6g} s)")
+    if result.window is not None:
+        w = result.window
+        click.echo(f"window: {w['first']:.6g} s to {w['last']:.6g} s from the log's start (the estimators start at "
+                   f"{w['first']:.6g} s)")
     click.echo(f"position {result.position}, voltage {result.voltage}")
     click.echo(f"estimators {', '.join(result.estimators)} (UIO from the {result.uio_form})")
     _print_timing_and_samples(result)
@@ -150,13 +159,14 @@ def _print_timing_and_samples(result) -> None:
 
 
 def _print_tables(result, t_min: float) -> None:
+    since = f"t >= {t_min:g} s" + (" after the window's start" if result.window is not None else "")
     if result.estimate_stats:
-        click.echo(f"estimates of F, t >= {t_min:g} s:")
+        click.echo(f"estimates of F, {since}:")
         click.echo(f"{'estimator':<10} {'mean [N]':>12} {'rms [N]':>12} {'min [N]':>12} {'max [N]':>12}")
         for name, m in result.estimate_stats.items():
             click.echo(f"{name:<10} {m['mean']:>12.4f} {m['rms']:>12.4f} {m['min']:>12.4f} {m['max']:>12.4f}")
     if result.metrics:
-        click.echo(f"against the true F ({result.truth}), t >= {t_min:g} s:")
+        click.echo(f"against the true F ({result.truth}), {since}:")
         click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")
         for name, m in result.metrics.items():
             click.echo(f"{name:<10} {m['rms']:>18.4f} {m['max']:>18.4f}")

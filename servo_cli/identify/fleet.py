@@ -34,7 +34,15 @@ def identify_log(path: str, options: Any, output: str | None) -> dict:
     if output is not None:
         with open_output(output) as fh:
             fh.write(model_text(result).encode())
-    return {**result.as_dict(), "source": path, "output": output, "start_time_ns": start}
+    return {**identify_record(result, options), "source": path, "output": output, "start_time_ns": start}
+
+
+def identify_record(result, options: Any) -> dict:
+    """The result's ``as_dict()`` with the window identified on (``--start``/``--end``, seconds
+    from the log's start; ``None``: the whole log)."""
+    start, end = getattr(options, "start", None), getattr(options, "end", None)
+    window = None if start is None and end is None else {"start": start, "end": end}
+    return {**result.as_dict(), "window": window}
 
 
 def identify_many(logs: Sequence[str], options: Any = None, outputs: Sequence[str | None] | None = None,

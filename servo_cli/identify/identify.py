@@ -61,6 +61,8 @@ class IdentifyOptions:
     ripple_omega_range: tuple[float, float] | None = None  # [rad/m]; default from the data
     keep_signals: bool = False  # keep the filtered signals (for --plot)
     check_periodicity: bool = True  # without --ripple: warn when the residual is periodic in x
+    start: float | None = None  # [s] from the log's start: the window's first time (replay's --start)
+    end: float | None = None  # [s] from the log's start: the window's last time (replay's --end)
 
 
 @dataclass
@@ -266,7 +268,8 @@ def _replay_options(path: str, options: IdentifyOptions) -> tuple[ReplayOptions,
     # here): a UIO with k = 1000 s is valid at any sample time and costs a few ns a sample.
     ropts = ReplayOptions(estimators=("uio",), position=position, voltage=options.voltage,
                           position_scale=options.position_scale, voltage_gain=options.voltage_gain,
-                          parameters=ReplayParameters(a=0.0, b=1.0, k=1e3), uio_form="velocity", t_min=0.0)
+                          parameters=ReplayParameters(a=0.0, b=1.0, k=1e3), uio_form="velocity", t_min=0.0,
+                          start=options.start, end=options.end)
     return ropts, dt
 
 

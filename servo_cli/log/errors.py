@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["LogFormatError", "UnsupportedChannelError", "one_line"]
+__all__ = ["FieldError", "LogFormatError", "UnsupportedChannelError", "one_line"]
 
 
 def one_line(text: str) -> str:
@@ -57,3 +57,9 @@ class UnsupportedChannelError(ValueError):
 
     def __reduce__(self):
         return (type(self), (self.topic, self.reason, self.path))
+
+
+class FieldError(ValueError):
+    """A decoder cannot take a wanted field from a message (no such field, not a number): the
+    message's schema, not the file's bytes, is at fault. Its text names the field; the reader
+    puts the file and the topic in front (no offsets: the same holds for every message)."""

@@ -26,7 +26,7 @@ from servo_cli.common.parallel import task_cores
 from servo_cli.log.channel import ChannelInfo
 from servo_cli.log.damage import LogDamage, report_damage
 from servo_cli.log.decode import DecoderFactory, PayloadDecoder, RawPayloadDecoder, decoder_for
-from servo_cli.log.errors import LogFormatError, UnsupportedChannelError, one_line
+from servo_cli.log.errors import FieldError, LogFormatError, UnsupportedChannelError, one_line
 from servo_cli.log.gather import gather
 from servo_cli.log.mcapfile import McapFile, Segment
 from servo_cli.log.merge import TimeMerge
@@ -698,7 +698,9 @@ def _decode_channel(
         raise f.fail(f"{where}: {err}") from None
     except LogFormatError:
         raise
-    except ValueError as err:  # a general decoder's message or field-path error
+    except FieldError as err:  # a field the messages lack: the topic and the field, no offsets
+        raise _in_context(f.path, err, f"topic {topic}") from None
+    except ValueError as err:  # a general decoder's message error
         raise _in_context(f.path, err, segment_where if repr(topic) in str(err) else where) from None
     return {TIME_KEY: times, **columns}, offsets
 

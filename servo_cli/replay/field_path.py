@@ -8,6 +8,8 @@ from __future__ import annotations
 import re
 from typing import Any, Union
 
+from servo_cli.log.errors import FieldError
+
 Step = Union[str, int]
 
 _TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z_][A-Za-z0-9_]*)|\[\s*(?P<index>-?[0-9]+)\s*\]|(?P<dot>\.))", re.ASCII)
@@ -16,7 +18,7 @@ _TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z_][A-Za-z0-9_]*)|\[\s*(?P<index>-?[0
 _MAX_INDEX = 2**63 - 1
 
 
-class FieldPathError(ValueError):
+class FieldPathError(FieldError):
     """A field path that does not parse, or does not lead to a number in a message."""
 
 

@@ -40,6 +40,7 @@ from servo_cli.common.errors import ServoCliError
 from servo_cli.sim.metrics import sum_of_squares
 from servo_cli.replay.decoder import field_path_factory
 from servo_cli.log import LogReader, topics
+from servo_cli.log.window import TimeWindow
 from servo_cli.replay.chain import (ESTIMATORS, EstimatorChain, apply_defaults, check_required, make_estimators,
                                     sigma_from_estimate)
 from servo_cli.replay.output import open_output, replay_metadata
@@ -84,6 +85,13 @@ class ReplayOptions:
     max_position: float = 1e3  # |x1| beyond this [m] is a bad sample
     max_voltage: float = 1e6  # |u| beyond this (after the gain) is a bad sample
     model: dict | None = None  # a model file's tables (--model), recorded in the output's metadata
+    start: float | None = None  # [s] from the log's start (its first replayed sample): the window's first time
+    end: float | None = None  # [s] from the log's start: the window's last time (None: to the log's end)
+
+    @property
+    def window(self) -> TimeWindow | None:
+        """``start``/``end`` as a :class:`TimeWindow` (``None``: the whole log)."""
+        return None if self.start is None and self.end is None else TimeWindow(self.start, self.end)
 
 
 @dataclass
@@ -122,6 +130,10 @@ class ReplayResult:
     assumed: dict[str, float] = field(default_factory=dict)
     #: What the reader could not read of a recovered (truncated) log: ``LogReader.damage``.
     damage: object | None = None
+    #: The window replayed: {"start", "end"} as given, "first"/"last" (the times [s] of the first
+    #: and last sample replayed, from the log's start) and "log_start_ns" (the log's start, its
+    #: log_time); None for the whole log.
+    window: dict | None = None
 
     def as_dict(self) -> dict:
         out = {
@@ -143,6 +155,7 @@ class ReplayResult:
             "estimate_stats": self.estimate_stats,
             "timing": self.timing,
             "assumed": self.assumed,
+            "window": self.window,
         }
         if self.damage is not None:
             span = getattr(self.damage, "time_span", None)
@@ -246,11 +259,23 @@ class _Pairer:
 
 
 class _PairedBlocks:
-    """Iterates (log_time, raw position, raw voltage, truth or None) blocks, paired by time."""
+    """Iterates (log_time, raw position, raw voltage, truth or None) blocks, paired by time,
+    within ``window`` when given.
 
-    def __init__(self, reader: LogReader, position: SignalRef, voltage: SignalRef, truth: SignalRef | None, tol_ns: int):
+    The log's start ``t0`` is the first paired sample (the one at 0 s in a replay's output).
+    The pairing runs from there as for the whole log (a sample pairs as it would without the
+    window); the blocks yielded hold only the window's samples, and the log is not read past
+    the window's end. A position or voltage topic without a message is an error naming it.
+    """
+
+    def __init__(self, reader: LogReader, position: SignalRef, voltage: SignalRef, truth: SignalRef | None, tol_ns: int,
+                 window: TimeWindow | None = None):
         self.reader, self.position, self.voltage, self.truth = reader, position, voltage, truth
         self.pairer = None if position.topic == voltage.topic else _Pairer(tol_ns)
+        self.window = window
+        self.t0: int | None = None  # the log's start: its first paired sample [ns]
+        self.last_t: int | None = None  # the last paired sample read [ns]
+        self._messages = {position.topic: 0, voltage.topic: 0}
         self._truth_t = np.empty(0, np.int64)
         self._truth_v = np.empty(0)
 
@@ -275,10 +300,40 @@ class _PairedBlocks:
         return out
 
     def __iter__(self):
+        paired = self._paired()
+        try:
+            for t, x, u, tr in paired:
+                if self.t0 is None:
+                    self.t0 = int(t[0])
+                self.last_t = int(t[-1])
+                if self.window is None:
+                    yield t, x, u, tr
+                    continue
+                lo, hi = self.window.bounds_ns(self.t0)
+                keep = (t >= lo) & (t <= hi)
+                last = int(t.max())
+                if not keep.all():
+                    t, x, u, tr = t[keep], x[keep], u[keep], (None if tr is None else tr[keep])
+                if len(t):
+                    yield t, x, u, tr
+                if last > hi:  # paired times do not decrease: every later sample is past the end
+                    return
+        finally:
+            paired.close()
+
+    def _check_messages(self) -> None:
+        for topic, count in self._messages.items():
+            if count == 0:
+                raise ServoCliError(f"{self.reader.path}: topic {topic} has no messages")
+
+    def _paired(self):
         position, voltage, truth = self.position, self.voltage, self.truth
         fields = paths_by_topic(position, voltage, truth)
         for block in self.reader.iter_blocks(list(fields), fields):
             p = block[position.topic]
+            self._messages[position.topic] += len(p["log_time"])
+            if voltage.topic != position.topic:
+                self._messages[voltage.topic] += len(block[voltage.topic]["log_time"])
             if truth is not None:
                 tb = block[truth.topic]
                 self._truth_t = np.concatenate([self._truth_t, tb["log_time"].astype(np.int64)])
@@ -293,6 +348,7 @@ class _PairedBlocks:
                                            v["log_time"].astype(np.int64), v[voltage.path].astype(np.float64))
             if len(t):
                 yield t, x, u, (self._truth_at(t) if truth is not None else None)
+        self._check_messages()
         if self.pairer is not None:
             e = np.empty(0, np.int64)
             t, x, u = self.pairer.push(e, np.empty(0), e, np.empty(0), final=True)
@@ -432,7 +488,8 @@ class _Setup:
     def summary(self) -> dict:
         return {"estimators": list(self.options.estimators), "uio_form": self.options.uio_form, "dt": self.probe.dt,
                 "parameters": self.params, "position": str(self.position), "voltage": str(self.voltage),
-                "position_scale": self.scale, "voltage_gain": self.gain, "model": self.options.model}
+                "position_scale": self.scale, "voltage_gain": self.gain, "model": self.options.model,
+                **({"window": self.options.window.as_dict()} if self.options.window is not None else {})}
 
 
 def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
@@ -454,16 +511,21 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
     dt = min(probe.dt, interval_limit(options.estimators, params)) if per_interval_only else probe.dt
     chain = EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), probe.dt)
     tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * probe.dt
-    blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)))
+    blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)), options.window)
     return _Setup(position, voltage, truth, res["scale"], res["gain"], params, assumed, probe, per_interval_only,
                   chain, blocks, options)
 
 
 def _stream(reader, blocks, run, sinks, writer, keep, on_progress) -> None:
     """Feeds every paired block through the run and the sinks; aborts the output on failure."""
-    span = max(reader.end_time - reader.start_time, 1)
+    begin, span = reader.start_time, max(reader.end_time - reader.start_time, 1)
     try:
         for t, raw_x, raw_u, tr in blocks:
+            if run.t0 is None:  # times are from the log's start, also in a window
+                run.t0 = blocks.t0
+                if blocks.window is not None:
+                    begin, end = blocks.window.bounds_ns(blocks.t0)
+                    span = max(min(end, reader.end_time) - begin, 1)
             blk = run.process(t, raw_x, raw_u, tr)
             if blk is None:
                 continue
@@ -472,7 +534,10 @@ def _stream(reader, blocks, run, sinks, writer, keep, on_progress) -> None:
             if keep:
                 run.kept.append(blk)
             if on_progress is not None:
-                on_progress(min(1.0, (run.last_t - reader.start_time) / span))
+                on_progress(min(1.0, max(0.0, (run.last_t - begin) / span)))
+        if run.samples == 0 and blocks.window is not None and blocks.t0 is not None:
+            raise blocks.window.empty_error(reader.path, str(blocks.position),
+                                            max(reader.end_time, blocks.last_t) * 1e-9 - blocks.t0 * 1e-9)
         if run.samples < 2:
             raise ServoCliError(f"{reader.path}: too few samples to replay ({run.samples}; need at least 2)")
         if writer is not None:
@@ -491,8 +556,16 @@ def _timing(setup: _Setup, run: "_Run") -> dict:
             "regular_tolerance": REGULAR_TOLERANCE}
 
 
+def _window(options: ReplayOptions, run: "_Run") -> dict | None:
+    """The window replayed, for the result (None: the whole log)."""
+    if options.window is None:
+        return None
+    return {**options.window.as_dict(), "first": (run.first_t - run.t0) * 1e-9, "last": (run.last_t - run.t0) * 1e-9,
+            "log_start_ns": run.t0}
+
+
 def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, keep: bool) -> ReplayResult:
-    duration = (run.last_t - run.t0) * 1e-9
+    duration = (run.last_t - run.first_t) * 1e-9
     return ReplayResult(
         source=path,
         output=None if output is None else os.fspath(output),
@@ -516,6 +589,7 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         signals={k: np.concatenate([b[k] for b in run.kept]) for k in run.kept[0]} if keep else None,
         timing=_timing(setup, run),
         assumed=dict(setup.assumed),
+        window=_window(options, run),
     )
 
 
@@ -553,7 +627,8 @@ class _Run:
         self.options, self.chain, self.dt = options, chain, dt
         self.scale, self.gain = scale, gain
         self.dt_ns = dt * 1e9
-        self.t0: int | None = None
+        self.t0: int | None = None  # the log's start [ns]: times are from it
+        self.first_t: int | None = None  # the first sample replayed [ns]: the estimators start there
         self.last_t: int | None = None
         self.samples = 0
         self.irregular = 0
@@ -586,6 +661,8 @@ class _Run:
     def process(self, t, raw_x, raw_u, tr):
         if self.t0 is None:
             self.t0 = int(t[0])
+        if self.first_t is None:
+            self.first_t = int(t[0])
         # timestamps that do not advance: dropped (checked in full only when some step is <= 0)
         steps = np.diff(t)
         if (self.last_t is not None and int(t[0]) <= self.last_t) or (len(steps) and int(steps.min()) <= 0):
@@ -621,9 +698,11 @@ class _Run:
         self.last_t = int(t[-1])
         time = (t - self.t0) * 1e-9
         blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
-        self.stats.add(time, outputs)
+        # --t-min counts from the estimators' start (the window's first sample)
+        since = time if self.first_t == self.t0 else (t - self.first_t) * 1e-9
+        self.stats.add(since, outputs)
         if tr is not None:
-            self.metrics.add(time, tr, outputs)
+            self.metrics.add(since, tr, outputs)
             blk["truth"] = tr
         return blk
 
@@ -696,6 +775,8 @@ def _check_options(options: ReplayOptions) -> None:
         ("--max-position", options.max_position, math.isfinite(options.max_position) and options.max_position > 0),
         ("--max-voltage", options.max_voltage, math.isfinite(options.max_voltage) and options.max_voltage > 0),
     )
+    if options.window is not None:
+        options.window.check()
     if options.uio_form not in UIO_FORMS:
         raise ServoCliError(f"unknown UIO form {options.uio_form!r}: choose position or velocity")
     unknown = [e for e in options.estimators if e not in ESTIMATORS]

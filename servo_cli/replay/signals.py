@@ -69,7 +69,16 @@ def resolve_signals(reader: LogReader, options, meta: dict) -> tuple[SignalRef, 
     for ref, opt in refs:
         if ref.topic not in reader.topics:
             raise ServoCliError(f"{path}: {opt}: no topic {ref.topic!r} in the log (topics: {', '.join(reader.topics)})")
+    for ref in (position, voltage):
+        check_has_messages(reader, ref.topic)
     return position, voltage, truth
+
+
+def check_has_messages(reader: LogReader, topic: str) -> None:
+    """Raises when the log's summary counts no message on ``topic`` (a log without counts is
+    checked as it is read: ``replay.pipeline``)."""
+    if reader.channel(topic).message_count == 0:
+        raise ServoCliError(f"{reader.path}: topic {topic} has no messages")
 
 
 def resolve_scales(options, meta: dict, path: str) -> tuple[float, float]:

@@ -67,6 +67,8 @@ def probe_dt(blocks, path: str, topic: str) -> DtProbe:
     t = np.sort(np.concatenate(parts)) if parts else np.empty(0, np.int64)
     d = np.diff(t)
     d = d[d > 0][:PROBE_INTERVALS]
+    if not len(t):
+        raise ServoCliError(f"{path}: topic {topic} has no messages")
     if not len(d):
         raise ServoCliError(f"{path}: too few samples on {topic} to find the sample time "
                             f"({len(t)} sample(s) with {len(np.unique(t))} distinct time(s); need at least 2)")

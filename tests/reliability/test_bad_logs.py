@@ -218,6 +218,10 @@ def test_zero_or_one_sample(logs, n):
     path = logs[f"drive{n}"]
     r = cli("info", path)
     assert r.code == 0 and "/drive" in r.out, r.err  # info describes it
+    if n == 0:  # a topic without messages is named (replay, identify, plot)
+        for args in (REPLAY, ("identify",), ("plot", "-o", logs["dir"] / "z.png")):
+            one_line_error(cli(*args, path), str(path), "topic /drive has no messages")
+        return
     one_line_error(cli(*REPLAY, path), str(path), "too few samples")
     one_line_error(cli("plot", path, "-o", logs["dir"] / "z.png"), str(path), f"{n} sample(s) of /drive:position: nothing to plot")
 
@@ -227,7 +231,7 @@ def test_simulation_log_without_samples(logs):
     assert cli("info", path).code == 0
     one_line_error(cli("plot", path, "-o", logs["dir"] / "z.png"), str(path), "nothing to plot")
     one_line_error(cli(*REPLAY, path, "--position", "/drive:position", "--voltage", "/drive:voltage", *PARAMS),
-                   str(path), "too few samples")
+                   str(path), "topic /drive has no messages")
 
 
 # ------------------------------------------------------------------------------- the real process
