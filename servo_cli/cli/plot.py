@@ -6,7 +6,9 @@ import os
 import click
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.cli.options import window_options
 from servo_cli.common.outputs import atomic_file, check_output
+from servo_cli.log.window import TimeWindow
 from servo_cli.replay.plots import PlotOptions, inspect_log, plot_log
 
 
@@ -39,27 +41,30 @@ A full simulation log: the paper's Fig. 1 (tracking, F and the estimates, zoom, 
 A replay's .mcap output: each estimate, with the true F and the error when the replayed log
 had one. Any other log (recorded, imported, foreign with --position/--voltage): position,
 velocity (differenced and smoothed, for display only) and voltage over time, and the true F
-when the log has it.""")
+when the log has it. --start/--end draw a part of any of them (seconds from the log's first
+sample; the time axis stays the log's).""")
 @click.argument("log", type=click.Path())
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="fig1.png", show_default=True,
               help="Image to write (.png, .pdf, .svg).")
-@click.option("--zoom", type=(float, float), default=(0.2, 0.3), show_default=True,
-              help="Window of Fig. 1's panel (c) [s].")
+@click.option("--zoom", type=(float, float), default=None,
+              help="Window of Fig. 1's panel (c) [s] (default: 0.2 0.3, or the first tenth of --start/--end "
+                   "when that is outside them).")
 @click.option("--position", metavar="TOPIC:FIELD", default=None, help="Position signal of a foreign log.")
 @click.option("--voltage", metavar="TOPIC:FIELD", default=None, help="Voltage signal of a foreign log.")
 @click.option("--truth", metavar="TOPIC:FIELD", default=None, help="True F, drawn when given (or in the metadata).")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit.")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input per logged voltage unit.")
+@window_options("Draw")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_gain, force):
+def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_gain, start, end, force):
     """Draw a figure of any log: a simulation (the paper's figure 1), a replay's estimates, a recording."""
     check_output(output, force=force, inputs=(log,))
     fmt = _image_format(output)
-    lo, hi = zoom
-    if not hi > lo:
-        raise ServoCliError(f"--zoom: the window must have end > start, got {lo:g} {hi:g}")
-    options = PlotOptions(zoom=(lo, hi), position=position, voltage=voltage, truth=truth,
-                          position_scale=position_scale, voltage_gain=voltage_gain)
+    if zoom is not None and not zoom[1] > zoom[0]:
+        raise ServoCliError(f"--zoom: the window must have end > start, got {zoom[0]:g} {zoom[1]:g}")
+    TimeWindow.of(start, end)  # checked before the log is read
+    options = PlotOptions(zoom=zoom, position=position, voltage=voltage, truth=truth,
+                          position_scale=position_scale, voltage_gain=voltage_gain, start=start, end=end)
     inspect_log(log)  # reads the log's summary: a bad file fails before the output is opened
     import matplotlib
 

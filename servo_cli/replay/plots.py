@@ -28,6 +28,7 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.log import LogReader, topics
+from servo_cli.log.window import TimeWindow
 from servo_cli.replay.decoder import field_path_factory
 from servo_cli.replay.output import INPUT_TOPIC, TRUTH_TOPIC
 from servo_cli.replay.signals import paths_by_topic, resolve_scales, resolve_signals
@@ -36,6 +37,8 @@ from servo_cli.sim.simulation_log import check_simulation_log, read_simulation_l
 
 #: Points per line drawn (longer logs are decimated by a stride while read).
 MAX_POINTS = 20000
+#: Fig. 1's panel (c) [s] when no --zoom is given (and it lies in the window drawn).
+DEFAULT_ZOOM = (0.2, 0.3)
 #: Window of the display velocity's moving average [s].
 VELOCITY_WINDOW = 1e-3
 _FIG1_TOPICS = (topics.DRIVE_TOPIC, topics.TRUTH_STATE_TOPIC, topics.TRUTH_FORCE_TOPIC, topics.REFERENCE_TOPIC)
@@ -46,7 +49,7 @@ class PlotOptions:
     """What ``servo-cli plot`` passes on: the Fig. 1 zoom, and the signal mapping of a foreign log
     (the same options as replay; ``None`` = from the log's metadata)."""
 
-    zoom: tuple[float, float] = (0.2, 0.3)
+    zoom: tuple[float, float] | None = None  # None: DEFAULT_ZOOM, or the window's first tenth outside it
     position: str | None = None
     voltage: str | None = None
     truth: str | None = None
@@ -54,6 +57,12 @@ class PlotOptions:
     voltage_gain: float | None = None
     title: str | None = None
     extra: dict = field(default_factory=dict)  # for kinds added by higher stages
+    start: float | None = None  # [s] from the log's start: draw only from here (see servo_cli.log.window)
+    end: float | None = None  # [s] from the log's start: draw only up to here
+
+    @property
+    def window(self) -> TimeWindow | None:
+        return None if self.start is None and self.end is None else TimeWindow(self.start, self.end)
 
 
 @dataclass(frozen=True)
@@ -73,14 +82,37 @@ def _is_full_simulation(meta: dict, names: tuple[str, ...]) -> bool:
     return all(t in names for t in _FIG1_TOPICS)
 
 
+def _windowed(path: str, signals: dict[str, np.ndarray], window: TimeWindow | None, what: str) -> dict[str, np.ndarray]:
+    """The samples of ``signals`` (one per ``log_time``, the first at the log's start) in the
+    window; ``time`` stays from the log's start."""
+    t = signals.get("log_time")
+    if window is None or t is None or not len(t):
+        return signals
+    keep = window.mask(t, int(t[0]))
+    if not keep.any():
+        raise window.empty_error(path, what, float(t[-1] - t[0]) * 1e-9)
+    return {k: (v[keep] if isinstance(v, np.ndarray) and v.shape[:1] == t.shape else v) for k, v in signals.items()}
+
+
+def _zoom(options: PlotOptions, time: np.ndarray) -> tuple[float, float]:
+    """--zoom, else DEFAULT_ZOOM when it lies within the time drawn, else the first tenth of it."""
+    if options.zoom is not None:
+        return tuple(options.zoom)
+    lo, hi = float(time[0]), float(time[-1])
+    if lo <= DEFAULT_ZOOM[0] and DEFAULT_ZOOM[1] <= hi or options.window is None:
+        return DEFAULT_ZOOM
+    return lo, lo + 0.1 * (hi - lo)
+
+
 def _draw_fig1(path: str, fh, options: PlotOptions) -> None:
     scenario, signals = read_simulation_log(path)
+    signals = _windowed(path, signals, options.window, f"{topics.DRIVE_TOPIC}:position")
     if len(signals.get("time", ())) < 2:
         raise ServoCliError(f"{path}: {len(signals.get('time', ()))} sample(s): nothing to plot")
     title = options.title
     if title is None and scenario is not None:
         title = f"{path}: scenario {scenario.name}, compensating with {scenario.estimator}"
-    plot_fig1(signals, fh, zoom=tuple(options.zoom), title=title)
+    plot_fig1(signals, fh, zoom=_zoom(options, signals["time"]), title=title)
 
 
 class _Decimated:
@@ -131,15 +163,20 @@ def read_recorded(path: str, options: PlotOptions) -> dict[str, np.ndarray]:
         scale, gain = resolve_scales(options, meta, path)
         paths.update(paths_by_topic(position, voltage, truth))
         keep = _Decimated(_message_count(reader, position.topic))
-        for t, x, u, tr in _PairedBlocks(reader, position, voltage, truth, tol_ns=_pair_tolerance(reader, position)):
+        blocks = _PairedBlocks(reader, position, voltage, truth, tol_ns=_pair_tolerance(reader, position),
+                               window=options.window)
+        for t, x, u, tr in blocks:
             cols = {"log_time": t, "position": x * scale, "voltage": u * gain}
             if tr is not None:
                 cols["truth"] = tr
             keep.add(cols)
+        if keep.seen == 0 and options.window is not None and blocks.t0 is not None:
+            raise options.window.empty_error(path, str(position),
+                                             (max(reader.end_time, blocks.last_t) - blocks.t0) * 1e-9)
     if keep.seen < 2:
         raise ServoCliError(f"{path}: {keep.seen} sample(s) of {position}: nothing to plot")
     out = keep.result()
-    out["time"] = (out["log_time"] - out["log_time"][0]) * 1e-9
+    out["time"] = (out["log_time"] - blocks.t0) * 1e-9  # from the log's start, also in a window
     out["velocity"] = _display_velocity(out["time"], out["position"], keep.stride)
     out["stride"] = np.array(keep.stride)
     out["labels"] = np.array([str(position), str(voltage), "" if truth is None else str(truth)])
@@ -185,8 +222,9 @@ def _draw_recorded(path: str, fh, options: PlotOptions) -> None:
     plt.close(fig)
 
 
-def read_replay_output(path: str) -> dict[str, np.ndarray]:
-    """A replay output's estimates, input and truth (when written), decimated."""
+def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str, np.ndarray]:
+    """A replay output's estimates, input and truth (when written), decimated; with ``window``
+    only its samples there (from the output's first sample; ``time`` stays from it)."""
     with LogReader(path) as reader:
         names = [n for n in ESTIMATORS if topics.estimate_topic(n) in reader.topics]
         wanted = [INPUT_TOPIC] + [topics.estimate_topic(n) for n in names]
@@ -195,23 +233,33 @@ def read_replay_output(path: str) -> dict[str, np.ndarray]:
         keep = _Decimated(_message_count(reader, INPUT_TOPIC))
         fields = {INPUT_TOPIC: ["position", "voltage"], **{topics.estimate_topic(n): ["force"] for n in names},
                   TRUTH_TOPIC: ["force"]}
+        t0 = last = None
         for block in reader.iter_blocks(wanted, {t: fields[t] for t in wanted}):
             cols = {"log_time": np.asarray(block[INPUT_TOPIC]["log_time"], np.int64),
                     "position": block[INPUT_TOPIC]["position"], "voltage": block[INPUT_TOPIC]["voltage"]}
             cols.update({n: block[topics.estimate_topic(n)]["force"] for n in names})
             if TRUTH_TOPIC in wanted:
                 cols["truth"] = block[TRUTH_TOPIC]["force"]
+            if not len(cols["log_time"]):
+                continue
+            t0 = int(cols["log_time"][0]) if t0 is None else t0
+            last = int(cols["log_time"][-1])
+            if window is not None:
+                inside = window.mask(cols["log_time"], t0)
+                cols = {k: np.asarray(v)[inside] for k, v in cols.items()}
             if len(cols["log_time"]):
                 keep.add(cols)
+    if keep.seen == 0 and window is not None and t0 is not None:
+        raise window.empty_error(path, f"{INPUT_TOPIC}:position", (last - t0) * 1e-9)
     if keep.seen < 2:
         raise ServoCliError(f"{path}: {keep.seen} sample(s): nothing to plot")
     out = keep.result()
-    out["time"] = (out["log_time"] - out["log_time"][0]) * 1e-9
+    out["time"] = (out["log_time"] - t0) * 1e-9
     return out
 
 
 def _draw_replay(path: str, fh, options: PlotOptions) -> None:
-    s = read_replay_output(path)
+    s = read_replay_output(path, options.window)
     plt = _pyplot()
     names = [n for n in ESTIMATORS if n in s]
     truth = "truth" in s
@@ -276,6 +324,8 @@ def kind_of(path: str | os.PathLike[str]) -> PlotKind:
 def plot_log(path: str | os.PathLike[str], fh, options: PlotOptions | None = None) -> str:
     """Draws the figure for the log at ``path`` into ``fh`` (a file or path); returns its kind."""
     options = options or PlotOptions()
+    if options.window is not None:
+        options.window.check()
     kind = kind_of(path)
     kind.draw(os.fspath(path), fh, options)
     return kind.name
