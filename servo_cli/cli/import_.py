@@ -12,6 +12,8 @@ from servo_cli.common.parameters import check_values
 from servo_cli.log.importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
 from servo_cli.common.outputs import check_output
 from servo_cli.common.model_file import read_model
+from servo_cli.cli.options import window_options
+from servo_cli.log.window import TimeWindow
 
 def _check_scales(position_scale, voltage_gain, encoder_resolution) -> None:
     for name, value, rule, ok in (
@@ -102,6 +104,8 @@ CSV: lines starting with # are comments; a units row under the header is detecte
 unit, s/ms/us/ns, scales the time; or --time-scale; --skip-rows N skips N lines instead); the
 delimiter (, ; tab | or whitespace) and a decimal comma are detected; read in blocks; an
 error names the file's line (FILE:LINE: ...).
+--start/--end import only the rows from START to END seconds after the first row (both
+included); the log's times stay from the first row of the recording.
 --emps sets the EMPS names, its published plant (b = M = 95.1089 kg, a = -Fv = -203.5034),
 the estimator parameters of docs/emps.md and the attribution; other options override it.""",
 )
@@ -131,10 +135,11 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.option("--attribution", default=None, help="Where the data comes from (kept in the metadata).")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
               help="Model file (servo-cli identify -o): a and b from its [plant] table (--a/--b override).")
+@window_options("Import")
 @_parameter_options
 def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name,
                    gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, skip_rows, time_scale,
-                   attribution, model_path, **params):
+                   attribution, model_path, start, end, **params):
     """Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for replay."""
     if kind == "auto":
         kind = "mat" if file.lower().endswith(".mat") else "csv"
@@ -144,8 +149,11 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
     params.update(_model_plant(model_path, params))
     check_values(params)  # the rules replay applies; those on the sample time once it is read
     _check_scales(position_scale, voltage_gain, encoder_resolution)
+    window = TimeWindow.of(start, end)
     check_output(output, force=force, inputs=(file,))
     options: dict = dict(EMPS) if emps else {}
+    if window is not None:
+        options["window"] = window
     given = {
         "position_scale": position_scale, "encoder_resolution": encoder_resolution,
         "attribution": attribution, "voltage_gain": voltage_gain, **params,
@@ -169,3 +177,6 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
         f"wrote {result.output}: {result.samples} samples at {1 / result.sample_time:g} Hz "
         f"({result.duration:g} s) from {meta['source_file']}, voltage gain {meta['voltage_gain']}"
     )
+    if result.window is not None:
+        click.echo(f"window: {result.window['first']:g} s to {result.window['last']:g} s after the recording's first "
+                   f"row (the log's times are from that row)")

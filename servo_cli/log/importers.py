@@ -59,6 +59,7 @@ from servo_cli.common.errors import ServoCliError
 from servo_cli.log.errors import one_line
 from servo_cli.common.parameters import check_sample_time, check_values
 from servo_cli.log import LogWriter, topics
+from servo_cli.log.window import TimeWindow
 
 __all__ = [
     "EMPS",
@@ -142,6 +143,9 @@ class ImportResult:
     metadata: dict[str, str] = field(repr=False)
     #: What the import accepted but the user should know (e.g. a position off the encoder grid).
     warnings: tuple[str, ...] = ()
+    #: The window imported (``--start``/``--end``; ``first``/``last``: the rows' times from the
+    #: recording's first row) or None for the whole recording.
+    window: dict | None = None
 
 
 # ------------------------------------------------------------------------------- checks
@@ -276,16 +280,23 @@ class _Checks:
     #: Intervals kept for the median when the sampling is not uniform.
     MEDIAN_INTERVALS = 1_000_000
 
-    def __init__(self, spec: _Spec, where: _Locator) -> None:
+    def __init__(self, spec: _Spec, where: _Locator, origin: float | None = None, first_row: int = 0) -> None:
         self.spec, self.where = spec, where
         self.n = 0
-        self.t0: float | None = None
+        self.row0 = first_row  # rows of the recording before the first one checked (a window's)
+        self.t0: float | None = origin  # the recording's first row: the log's times are from it
+        self.t_first: float | None = None  # the first row checked (written)
         self.t_last: float | None = None
         self.ns_last: int | None = None
         self.d_min, self.d_max = math.inf, -math.inf
         self.intervals: list[np.ndarray] = []
         self.kept = 0
         self.off_count, self.off_worst, self.off_at = 0, 0.0, -1
+
+    @property
+    def pos(self) -> int:
+        """The recording's row index of the next row checked."""
+        return self.row0 + self.n
 
     def _fail(self, index: int, text: str, fallback: str) -> None:
         prefix = self.where.prefix(index)
@@ -296,17 +307,19 @@ class _Checks:
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             name = self.spec.signals.get(role, role)
-            self._fail(self.n + i, f"{role} {name!r} is not a finite number ({float(arr[i])!r})",
+            self._fail(self.pos + i, f"{role} {name!r} is not a finite number ({float(arr[i])!r})",
                        f"{role} signal {name!r} has {int(bad.sum())} non-finite value(s), the first at sample "
-                       f"{self.n + i} ({float(arr[i])!r})")
+                       f"{self.pos + i} ({float(arr[i])!r})")
 
     def add(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, c: np.ndarray | None) -> None:
         if not len(t):
             return
         for role, arr in (("time", t), ("position", x), ("voltage", u)):
             self._finite(role, arr)
-        if self.t0 is None and len(t):
+        if self.t0 is None:
             self.t0 = float(t[0])
+        if self.t_first is None:
+            self.t_first = float(t[0])
         self._times(t)
         if c is not None:
             self._counts(c)
@@ -317,7 +330,7 @@ class _Checks:
     def _times(self, t: np.ndarray) -> None:
         prev = np.concatenate([[self.t_last], t[:-1]]) if self.t_last is not None else t[:-1]
         cur = t if self.t_last is not None else t[1:]
-        base = self.n if self.t_last is not None else self.n + 1
+        base = self.pos if self.t_last is not None else self.pos + 1
         steps = cur - prev
         if len(steps) and not np.all(steps > 0):
             i = int(np.flatnonzero(~(steps > 0))[0])
@@ -333,7 +346,7 @@ class _Checks:
         dns = np.diff(ns, prepend=self.ns_last) if self.ns_last is not None else np.diff(ns)
         if np.any(dns <= 0):
             i = int(np.flatnonzero(dns <= 0)[0]) + (0 if self.ns_last is not None else 1)
-            j = self.n + i
+            j = self.pos + i
             self._fail(j, "less than 1 ns after the previous sample; the log's times are whole nanoseconds",
                        f"samples {j - 1} and {j} are less than 1 ns apart; the log's times are whole nanoseconds")
         if len(steps):
@@ -351,8 +364,8 @@ class _Checks:
             frac = c != np.rint(c)
             if np.any(frac):
                 i = int(np.flatnonzero(frac)[0])
-                self._fail(self.n + i, f"counts {name!r} is not a whole number ({float(c[i])!r})",
-                           f"counts signal {name!r} is not whole numbers (sample {self.n + i}: {float(c[i])!r})")
+                self._fail(self.pos + i, f"counts {name!r} is not a whole number ({float(c[i])!r})",
+                           f"counts signal {name!r} is not whole numbers (sample {self.pos + i}: {float(c[i])!r})")
             if np.abs(c).max(initial=0) >= 2.0**63:
                 raise ServoCliError(f"counts signal {name!r} does not fit int64")
 
@@ -362,14 +375,14 @@ class _Checks:
         bad = off > COUNTS_TOLERANCE
         self.off_count += int(bad.sum())
         if len(off) and float(off.max()) > self.off_worst:
-            self.off_worst, self.off_at = float(off.max()), self.n + int(np.argmax(off))
+            self.off_worst, self.off_at = float(off.max()), self.pos + int(np.argmax(off))
 
     def sample_time(self) -> float:
         """The mean interval when every interval is within 1 % of it, else the median (of the
         first MEDIAN_INTERVALS)."""
         if self.n < 2:
             raise ServoCliError(f"need at least 2 samples to know the sample time, got {self.n}")
-        mean = (self.t_last - self.t0) / (self.n - 1)
+        mean = (self.t_last - self.t_first) / (self.n - 1)
         if self.d_min >= mean * (1 - UNIFORM_TOLERANCE) and self.d_max <= mean * (1 + UNIFORM_TOLERANCE):
             self.how = f"mean of {self.n - 1} intervals"
             return float(mean)
@@ -393,14 +406,77 @@ def _encoder_counts(spec: _Spec, x_scaled: np.ndarray, c: np.ndarray | None) -> 
     return np.zeros(len(x_scaled), np.int64)
 
 
-def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None) -> ImportResult:
+class _RowWindow:
+    """The rows of a :class:`TimeWindow` (every row without one): from the first row whose time
+    is at least ``start`` after the recording's first row, up to the last one before the first
+    row more than ``end`` after it (the time increases, as every import checks), compared in
+    the log's whole nanoseconds; the file is not read past the window. Each :meth:`rows` pass
+    learns the recording's first time (``origin``) and the rows skipped before the window."""
+
+    def __init__(self, window: TimeWindow | None) -> None:
+        self.window = window
+        self.origin: float | None = None
+        self.skipped = 0  # rows before the window's first
+        self.taken = 0
+        self.last: float | None = None  # the last time read [s]
+
+    def rows(self, blocks):
+        self.origin, self.skipped, self.taken, started = None, 0, 0, self.window is None
+        for t, x, u, c in blocks:
+            if not len(t):
+                continue
+            if self.origin is None:
+                self.origin = float(t[0])
+                if self.window is not None and not math.isfinite(self.origin):
+                    raise ServoCliError(f"the first row's time is {self.origin!r}: a window (--start/--end) is "
+                                        "measured from it")
+            self.last = float(t[-1])
+            if self.window is None:
+                self.taken += len(t)
+                yield t, x, u, c
+                continue
+            lo, hi = self.window.bounds_ns(0)
+            ns = np.rint((t - self.origin) * 1e9)
+            i0 = 0
+            if not started:
+                after = np.flatnonzero(ns >= lo)  # a NaN time is not: skipped before the window
+                if not len(after):
+                    self.skipped += len(t)
+                    continue
+                i0, started = int(after[0]), True
+                self.skipped += i0
+            past = np.flatnonzero(ns[i0:] > hi)
+            i1 = i0 + int(past[0]) if len(past) else len(t)
+            if i1 > i0:
+                self.taken += i1 - i0
+                yield t[i0:i1], x[i0:i1], u[i0:i1], (None if c is None else c[i0:i1])
+            if len(past):
+                if not self.taken:  # an empty window: the recording's length, for the error
+                    for t, *_ in blocks:
+                        self.last = float(t[-1]) if len(t) else self.last
+                return
+
+    def check_not_empty(self) -> None:
+        if self.window is not None and not self.taken and self.origin is not None:
+            raise self.window.empty_error(None, "the recording", self.last - self.origin, "the recording")
+
+
+def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
+                   window: TimeWindow | None = None) -> ImportResult:
     """The import in two passes over ``blocks()`` (a callable returning an iterator of
-    (t, x, u, counts or None) arrays): checks and statistics, then the log, written block by
-    block (atomically: nothing is left on failure)."""
+    (t, x, u, counts or None) arrays), within ``window`` when given (:class:`_RowWindow`):
+    checks and statistics, then the log, written block by block (atomically: nothing is left
+    on failure). The log's times are from the recording's first row, also in a window."""
     where = where or _Locator()
-    checks = _Checks(spec, where)
-    for t, x, u, c in blocks():
+    if window is not None:
+        window.check()
+    select = _RowWindow(window)
+    checks = None
+    for t, x, u, c in select.rows(blocks()):
+        checks = checks or _Checks(spec, where, select.origin, select.skipped)
         checks.add(t, x, u, c)
+    select.check_not_empty()
+    checks = checks or _Checks(spec, where, select.origin)
     dt = checks.sample_time()
     check_parameters(spec.parameters, dt, spec.source_file, checks.how)
     meta = import_metadata(
@@ -412,14 +488,21 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None) -
     with LogWriter(out, library=spec.library) as log:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
         log.add_metadata(topics.METADATA_NAME, meta)
-        for t, x, u, c in blocks():
-            if not len(t):
-                continue
+        for t, x, u, c in select.rows(blocks()):
             xs = x * spec.position_scale
             log.write(np.rint((t - checks.t0) * 1e9).astype(np.int64),
                       {drive: {"encoder_counts": _encoder_counts(spec, xs, c), "position": xs, "voltage": u}})
-    duration = float(np.rint((checks.t_last - checks.t0) * 1e9)) * 1e-9
-    return ImportResult(out, checks.n, dt, duration, meta, tuple(checks.warnings()))
+    duration = float(np.rint((checks.t_last - checks.t0) * 1e9) - np.rint((checks.t_first - checks.t0) * 1e9)) * 1e-9
+    return ImportResult(out, checks.n, dt, duration, meta, tuple(checks.warnings()), window=_window_record(window, checks))
+
+
+def _window_record(window: TimeWindow | None, checks: _Checks) -> dict | None:
+    """The window imported: as given, and the first and last row's times [s] from the
+    recording's first row (None: the whole recording)."""
+    if window is None:
+        return None
+    return {**window.as_dict(), "first": float(np.rint((checks.t_first - checks.t0) * 1e9)) * 1e-9,
+            "last": float(np.rint((checks.t_last - checks.t0) * 1e9)) * 1e-9}
 
 
 def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given, encoder_resolution, attribution,
@@ -459,6 +542,7 @@ def import_arrays(
     encoder_resolution: float | None = None,
     attribution: str | None = None,
     library: str | None = None,
+    window: TimeWindow | None = None,
     **parameters: float | None,
 ) -> ImportResult:
     """Writes arrays of recorded samples as a log at ``output`` (atomically).
@@ -482,6 +566,9 @@ def import_arrays(
         that is not a whole number of counts is a warning (``ImportResult.warnings``).
     attribution : str, optional
         Where the data comes from, and its licence.
+    window : TimeWindow, optional
+        Only the samples from ``start`` to ``end`` seconds after the first (both included); the
+        log's times stay from the first sample of the recording (:class:`_RowWindow`).
     **parameters :
         ``a``, ``b``, ``k``, ``p``, ``L``, ``sigma``, ``smo_k`` (``None`` = not given), checked
         by the rules replay applies (:mod:`servo_cli.common.parameters`).
@@ -500,7 +587,7 @@ def import_arrays(
         lengths[sig.get("counts", "counts")] = c.size
     if len(set(lengths.values())) > 1:
         raise ServoCliError("signals differ in length: " + ", ".join(f"{k!r} {v}" for k, v in lengths.items()))
-    return _import_blocks(lambda: iter([(t, x, u, c)]), spec, output)
+    return _import_blocks(lambda: iter([(t, x, u, c)]), spec, output, window=window)
 
 
 # ------------------------------------------------------------------------------- .mat
@@ -580,6 +667,7 @@ def import_mat(
     sigma: float | None = None,
     smo_k: float | None = None,
     library: str | None = None,
+    window: TimeWindow | None = None,
 ) -> ImportResult:
     """Imports a MATLAB (v4 to v7, not v7.3) ``.mat`` file into a log (needs scipy).
 
@@ -617,7 +705,7 @@ def import_mat(
     return import_arrays(
         t, x, u, output, source_file=src, signals=signals, position_scale=position_scale, voltage_gain=gain,
         counts=counts, encoder_resolution=encoder_resolution, attribution=attribution, library=library,
-        a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k,
+        a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window,
     )
 
 
@@ -920,6 +1008,7 @@ def import_csv(
     sigma: float | None = None,
     smo_k: float | None = None,
     library: str | None = None,
+    window: TimeWindow | None = None,
 ) -> ImportResult:
     """Imports a delimited text file with a header line naming the columns into a log, read
     with ``pyarrow.csv`` in blocks (memory flat; two passes: checks, then the log).
@@ -937,4 +1026,4 @@ def import_csv(
     spec = _make_spec(src, wanted, position_scale, voltage_gain, counts_column is not None, encoder_resolution,
                       attribution, library, {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k})
     source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale)
-    return _import_blocks(source.blocks, spec, output, source.locator)
+    return _import_blocks(source.blocks, spec, output, source.locator, window=window)

@@ -40,7 +40,7 @@ class TimeWindow:
         """Raises naming the option: a bound not finite, negative, or ``end <= start``."""
         for name, value in (("--start", self.start), ("--end", self.end)):
             if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ServoCliError(f"invalid {name} {value!r}: must be finite and >= 0 (seconds from the log's start)")
+                raise ServoCliError(f"invalid {name} {value!r}: must be finite and >= 0 (seconds from the first sample)")
         if self.end is not None and self.end <= (self.start or 0.0):
             raise ServoCliError(f"invalid window --start {self.start or 0.0:g} --end {self.end:g}: --end must be "
                                 f"after --start")
@@ -62,10 +62,13 @@ class TimeWindow:
         parts += [f"--end {self.end:g}"] if self.end is not None else []
         return " ".join(parts)
 
-    def empty_error(self, path: str, what: str, duration: float | None) -> ServoCliError:
-        """The error for a window that holds no sample of ``what``, with the log's length."""
-        lasts = f"; the log lasts {duration:g} s" if duration is not None else ""
-        return ServoCliError(f"{path}: the window {self.describe()} holds no sample of {what}{lasts}")
+    def empty_error(self, path: str | None, what: str, duration: float | None, whose: str = "the log"
+                    ) -> ServoCliError:
+        """The error for a window that holds no sample of ``what``, with the log's length
+        (``path`` None: the caller names the file)."""
+        lasts = f"; {whose} lasts {duration:g} s" if duration is not None else ""
+        where = f"{path}: " if path else ""
+        return ServoCliError(f"{where}the window {self.describe()} holds no sample of {what}{lasts}")
 
     def as_dict(self) -> dict:
         return {"start": self.start, "end": self.end}
