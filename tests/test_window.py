@@ -362,3 +362,14 @@ def test_import_window_locates_a_bad_row_by_its_line(tmp_path):
     base = ("import", csv, "--time", "time", "--position", "pos", "--voltage", "u", "-o", tmp_path / "a.mcap")
     one_line_error(invoke(*base, "--start", "0.05"), f"{csv}:62:", "not a finite number")  # line 62: row 60
     assert invoke(*base, "--start", "0.061")[0] == 0  # the bad row is before the window
+
+
+def test_fleet_rows_record_the_window(drive_log):
+    from servo_cli.replay.fleet import summary_row
+
+    r = replay(drive_log, ReplayOptions(estimators=("uio",), start=0.1, end=0.2))
+    row = summary_row({**r.as_dict(), "source": str(drive_log)})
+    assert (row["window_start"], row["window_end"]) == (0.1, 0.2)
+    assert row["window_first"] == pytest.approx(0.1) and row["window_last"] == pytest.approx(0.2)
+    assert not any(k.startswith("window") for k in summary_row({**replay(drive_log, ReplayOptions(
+        estimators=("uio",))).as_dict(), "source": str(drive_log)}))

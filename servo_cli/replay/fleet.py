@@ -10,7 +10,9 @@ One row per log, flat columns (a column a log lacks is null):
 - ``estimators`` (comma-separated), ``uio_form``, ``position``, ``voltage``, ``truth``;
 - ``param_<name>`` for each parameter used (``a``, ``b``, ``k``, ..., ``position_scale``);
 - ``<estimator>_mean``, ``_rms``, ``_min``, ``_max``: the estimate of F over t >= t_min;
-- ``<estimator>_error_rms``, ``_error_max``: of F - F_hat, when the log has the true F.
+- ``<estimator>_error_rms``, ``_error_max``: of F - F_hat, when the log has the true F;
+- ``window_start``, ``window_end``, ``window_first``, ``window_last``: with ``--start``/``--end``,
+  the window as given and the first and last sample replayed [s from the log's start].
 
 Written by the client from the rows the workers returned (:func:`write_summary`), as Parquet
 or CSV, locally or to a URL (:func:`servo_cli.common.table.write_table`).
@@ -48,6 +50,9 @@ def summary_row(result: Mapping[str, Any]) -> dict[str, Any]:
     for name, metric in (result.get("metrics") or {}).items():
         row[f"{name}_error_rms"] = metric["rms"]
         row[f"{name}_error_max"] = metric["max"]
+    for key in ("start", "end", "first", "last"):
+        if result.get("window") is not None:
+            row[f"window_{key}"] = result["window"][key]
     return row
 
 
