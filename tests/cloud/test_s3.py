@@ -295,8 +295,9 @@ def test_identify_from_s3_equals_local_bit_for_bit(s3, identify_processes_run):
     assert rows[1]["error"] == f"{s3.url('runs/run_a.mcap')}: the identified model is not written: [plant] b = " \
         f"{identify(s3.local['runs/run_a.mcap']).parameters['b']!r} must be > 0 (a mass)"
     for key, row in ((k, r) for k, r in zip(RUNS, rows) if k in IDENTIFIED):
-        got = without(row, "source", "output", "start_time_ns")
+        got = without(row, "source", "output", "start_time_ns", "window")
         assert json.dumps(got, sort_keys=True) == json.dumps(local[key], sort_keys=True)
+        assert row["window"] is None  # the whole log (no --start/--end)
         assert row["output"] == f"s3://{BUCKET}/models/{storage.stem(key)}.toml"
         with tempfile.TemporaryDirectory() as folder:
             path = os.path.join(folder, "m.toml")
