@@ -190,9 +190,10 @@ def test_identify_many_on_the_fleet(logs, tmp_path):
     assert not (tmp_path / "missing.toml").exists() and not (tmp_path / "run_a.toml").exists()
     for path, out, row in zip(paths[:2], outs[:2], rows[:2]):
         alone = identify(path)
-        got = {k: v for k, v in row.items() if k not in ("source", "output", "start_time_ns")}
+        got = {k: v for k, v in row.items() if k not in ("source", "output", "start_time_ns", "window")}
         assert json.dumps(got, sort_keys=True) == json.dumps(
             {k: v for k, v in alone.as_dict().items() if k != "source"}, sort_keys=True)
+        assert row["window"] is None  # options None: the whole log
         assert row["source"] == path and row["output"] == out
         with LogReader(path) as reader:
             assert row["start_time_ns"] == reader.start_time
