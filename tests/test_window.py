@@ -243,11 +243,13 @@ def _two_topic_log(path, empty: str | None, statistics: bool = True):
 MAPPING = ("--position", "/position:x", "--voltage", "/voltage:u")
 
 
-@pytest.mark.parametrize("statistics", [True, False])  # counted in the summary, or found while reading
+@pytest.mark.parametrize("counted", [True, False])  # from the summary's counts, or found while reading
 @pytest.mark.parametrize("empty", ["/position", "/voltage"])
 @pytest.mark.parametrize("command", ["replay", "identify", "plot"])
-def test_a_topic_without_messages_is_named(tmp_path, command, empty, statistics):
-    path = _two_topic_log(tmp_path / "empty.mcap", empty, statistics)
+def test_a_topic_without_messages_is_named(tmp_path, monkeypatch, command, empty, counted):
+    if not counted:  # a log whose summary has no counts: the reading finds the empty topic
+        monkeypatch.setattr("servo_cli.replay.signals.check_has_messages", lambda reader, topic: None)
+    path = _two_topic_log(tmp_path / "empty.mcap", empty)
     extra = {"replay": ("--a", "-1", "--b", "1", "--k", "0.01", "--estimator", "uio"), "identify": (),
              "plot": ("-o", tmp_path / "p.png")}[command]
     line = one_line_error(invoke(command, path, *MAPPING, *extra), str(path), f"topic {empty} has no messages")

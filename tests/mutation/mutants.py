@@ -595,3 +595,42 @@ MUTANTS += [  # issue 15: the clean-block shortcuts of _Run.process and the trut
       equivalent="the next block's first time then differs from the buffer's, so the searchsorted path runs and "
                  "trims the buffer itself: the same truth values, only slower"),
 ]
+PY_WINDOW = ["tests/test_window.py", "tests/identify/test_identify_window.py"]
+MUTANTS += [  # issue 20: the time window (--start/--end) and the messages of an empty topic, a missing field
+    m("window-start-strict", P, "keep = (t >= lo) & (t <= hi)", "keep = (t > lo) & (t <= hi)",
+      "replay window: the sample at start left out", pytest=PY_WINDOW),
+    m("window-end-strict", P, "keep = (t >= lo) & (t <= hi)", "keep = (t >= lo) & (t < hi)",
+      "replay window: the sample at end left out", pytest=PY_WINDOW),
+    m("window-t-min-from-log-start", P, "since = time if self.first_t == self.t0 else (t - self.first_t) * 1e-9",
+      "since = time", "--t-min counted from the log's start, not the window's", pytest=PY_WINDOW),
+    m("window-times-from-window", P, "                run.t0 = blocks.t0\n", "                pass\n",
+      "output times from the window's first sample, not the log's", pytest=PY_WINDOW),
+    m("window-stop-early", P, "                if last > hi:  # paired times do not decrease: every later sample is past the end\n"
+      "                    return", "                pass", "the log read past the window's end", pytest=PY_WINDOW),
+    m("window-bounds-rounding", "servo_cli/log/window.py", "lo = t0 + int(round((self.start or 0.0) * 1e9))",
+      "lo = t0 + int((self.start or 0.0) * 1e9) + 1", "the start bound one nanosecond late", pytest=PY_WINDOW),
+    m("window-import-end-inclusive", "servo_cli/log/importers.py", "past = np.flatnonzero(ns[i0:] > hi)",
+      "past = np.flatnonzero(ns[i0:] >= hi)", "import window: the row at end left out", pytest=PY_WINDOW),
+    m("window-import-line", "servo_cli/log/importers.py",
+      "checks = checks or _Checks(spec, where, select.origin, select.skipped)",
+      "checks = checks or _Checks(spec, where, select.origin, 0)", "import window: an error's line ignores the rows "
+      "before the window", pytest=PY_WINDOW),
+    m("window-import-origin", "servo_cli/log/importers.py",
+      "checks = checks or _Checks(spec, where, select.origin, select.skipped)",
+      "checks = checks or _Checks(spec, where, None, select.skipped)", "import window: the log's times from the "
+      "window's first row", pytest=PY_WINDOW),
+    m("window-identify-not-passed", "servo_cli/identify/identify.py", "start=options.start, end=options.end)", ")",
+      "identify ignores the window", pytest=PY_WINDOW),
+    m("window-plot-time-axis", "servo_cli/replay/plots.py", 'out["time"] = (out["log_time"] - blocks.t0) * 1e-9',
+      'out["time"] = (out["log_time"] - out["log_time"][0]) * 1e-9', "plot: time axis from the window's start",
+      pytest=PY_WINDOW),
+    m("window-empty-check", P, "        if run.samples == 0 and blocks.window is not None and blocks.t0 is not None:",
+      "        if False:", "an empty window reported as too few samples", pytest=PY_WINDOW),
+    m("empty-topic-summary", "servo_cli/replay/signals.py", "    if reader.channel(topic).message_count == 0:",
+      "    if False:", "an empty topic not found from the summary's counts", pytest=PY_WINDOW,
+      equivalent="the reading finds it (the same message): only later"),
+    m("empty-topic-reading", P, "            if count == 0:\n", "            if False:\n",
+      "an empty topic not found while reading (a log without counts)", pytest=PY_WINDOW),
+    m("field-error-offset", "servo_cli/log/reader.py", 'raise _in_context(f.path, err, f"topic {topic}") from None',
+      "raise _in_context(f.path, err, where) from None", "a field error with the chunk's offset", pytest=PY_WINDOW),
+]
