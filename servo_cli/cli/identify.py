@@ -33,6 +33,9 @@ through the filters H = 1/(ks+1)^2 (nothing differentiated); a lumps the plant's
 friction's viscous terms. Standard errors are block-robust (valid for correlated residuals).
 The model file's [plant] table uses simulate's parameter names (simulate --config, replay
 --model, import --model read it). See docs/identify.md.
+--start/--end fit only the samples from START to END seconds after the log's start (its first
+position sample; both included), the filters started at the window's first sample; the same
+window applies to the --validate logs and to each log of a fleet.
 
 \b
 Several logs (paths, URLs or glob patterns; docs/scale.md) are identified in parallel with the

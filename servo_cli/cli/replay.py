@@ -26,6 +26,7 @@ Examples:
   servo-cli replay logs/*.mcap --estimator uio --workers 2
   servo-cli replay 'runs/*.mcap' -o 'est/{stem}.csv' --json
   servo-cli replay 's3://fleet/runs/*.mcap' -o 's3://fleet/est/{stem}.parquet' --summary s3://fleet/summary.parquet
+  servo-cli replay drive.mcap --estimator uio --start 12.5 --end 20 -o part.csv
 
 \b
 Logs written by servo-cli need no options: topics and parameters come from the log's metadata;
@@ -33,6 +34,9 @@ the options override them. Output by extension: .mcap, .csv (time, log_time_ns, 
 per estimator) or .parquet (the same, plus truth and errors when the log has the true F).
 Logs and outputs may be URLs (s3://, gs://, az://, http(s)://, file://; pip install
 "servo-uio[cloud]" for S3), globs included: 's3://bucket/runs/2026-*/*.mcap'.
+--start/--end replay only the samples from START to END seconds after the log's start (its
+first position sample; both included): the estimators start at the window's first sample,
+the output's times stay the log's (docs/replay.md, "A time window").
 
 \b
 Several logs (paths or glob patterns) are replayed in parallel with the same options, one
