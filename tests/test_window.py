@@ -375,3 +375,16 @@ def test_fleet_rows_record_the_window(drive_log):
     assert row["window_first"] == pytest.approx(0.1) and row["window_last"] == pytest.approx(0.2)
     assert not any(k.startswith("window") for k in summary_row({**replay(drive_log, ReplayOptions(
         estimators=("uio",))).as_dict(), "source": str(drive_log)}))
+
+
+def test_import_mat_window(tmp_path):
+    scipy_io = pytest.importorskip("scipy.io")
+    t = 1.5 + np.arange(500) * 2e-3
+    scipy_io.savemat(tmp_path / "run.mat", {"t": t[:, None], "qm": np.sin(t)[:, None], "vir": np.cos(t)[:, None],
+                                            "gtau": np.array([[2.0]])})
+    code, out, err = invoke("import", tmp_path / "run.mat", "-o", tmp_path / "run.mcap", "--start", "0.1", "--end", "0.2")
+    assert code == 0, err
+    times, x, meta = _imported_times(tmp_path / "run.mcap")
+    assert times.tolist() == [i * 2_000_000 for i in range(50, 101)]  # rows 50..100: 0.1 s and 0.2 s included
+    np.testing.assert_array_equal(x, np.sin(t)[50:101])
+    assert float(meta["source_start_time"]) == 1.5
