@@ -6,15 +6,16 @@ import math
 
 import click
 
-from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options
+from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, window_options
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file, check_output
 from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
-from servo_cli.identify.fleet import identify_many, write_parameter_table
+from servo_cli.identify.fleet import identify_many, identify_record, write_parameter_table
 from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.identify.model_output import model_text
 from servo_cli.identify.models import FRICTION_MODELS
+from servo_cli.log.window import TimeWindow
 from servo_cli.replay.many import expand_logs, output_paths
 
 
@@ -32,6 +33,9 @@ through the filters H = 1/(ks+1)^2 (nothing differentiated); a lumps the plant's
 friction's viscous terms. Standard errors are block-robust (valid for correlated residuals).
 The model file's [plant] table uses simulate's parameter names (simulate --config, replay
 --model, import --model read it). See docs/identify.md.
+--start/--end fit only the samples from START to END seconds after the log's start (its first
+position sample; both included), the filters started at the window's first sample; the same
+window applies to the --validate logs and to each log of a fleet.
 
 \b
 Several logs (paths, URLs or glob patterns; docs/scale.md) are identified in parallel with the
@@ -68,18 +72,20 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
               help="Voltage signal (default: from the log's metadata).")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit.")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input is G times the logged voltage.")
+@window_options("Identify from")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def identify_command(logs, output, summary, force, friction, ripple, validate, k, combine, min_speed, max_low_weight,
-                     plot_path, position, voltage, position_scale, voltage_gain, as_json, workers, scheduler, backend,
-                     quiet):
+                     plot_path, position, voltage, position_scale, voltage_gain, start, end, as_json, workers, scheduler,
+                     backend, quiet):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
+    TimeWindow.of(start, end)  # checked before any log is read
     paths = expand_logs(logs)
     options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=min_speed,
                               max_low_weight=max_low_weight, position=position,
                               voltage=voltage, position_scale=position_scale, voltage_gain=voltage_gain,
-                              keep_signals=plot_path is not None)
+                              keep_signals=plot_path is not None, start=start, end=end)
     if combine and summary is not None:
         raise click.UsageError("--combine fits one model: --summary is for one model per log")
     if len(paths) > 1 and not combine or summary is not None:
@@ -106,7 +112,7 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
     try:
         text = None if output is None else model_text(result)
     except ServoCliError:  # not a model a reader would accept: show the fit and its warnings, then fail
-        _show(result, as_json, None, None)
+        _show(result, options, as_json, None, None)
         raise
     if text is not None:
         with atomic_file(output, "w") as fh:
@@ -118,21 +124,23 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
 
         with atomic_file(plot_path) as fh, matplotlib.rc_context({"savefig.format": fmt}):
             plot_identification(result, fh)
-    _show(result, as_json, output, plot_path)
+    _show(result, options, as_json, output, plot_path)
 
 
-def _show(result, as_json: bool, output, plot_path) -> None:
+def _show(result, options, as_json: bool, output, plot_path) -> None:
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(json.dumps(identify_record(result, options)))
     else:
-        _print(result, output, plot_path)
+        _print(result, output, plot_path, TimeWindow.of(options.start, options.end))
 
 
-def _print(result, output, plot_path) -> None:
+def _print(result, output, plot_path, window=None) -> None:
     runs = result.runs or [result.source]
     source = result.source if len(runs) == 1 else f"{len(runs)} runs ({', '.join(runs)})"
     click.echo(f"{source}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
                f"(dt = {result.dt:g} s, {_timing(result.timing)})")
+    if window is not None:
+        click.echo(f"window: {window.describe()} (seconds from the log's start; the filters start at its first sample)")
     if result.k_choice is not None:
         click.echo(f"filter: {result.k_choice.reason}")
     else:
