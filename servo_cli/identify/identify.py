@@ -333,7 +333,8 @@ class _Reader:
         self.last_t = int(t[-1])
         self.bad = not bool(good[-1])
         self.samples += len(t)
-        time = (t - self.t0) * 1e-9 + self._offset
+        # seconds from the log's start as the replay counts them (a window's times stay the log's)
+        time = (np.asarray(blk["time"], np.float64) if "time" in blk else (t - self.t0) * 1e-9) + self._offset
         self._last_time = float(time[-1])
         edges = sorted({0, len(t), *np.flatnonzero(cut).tolist()})
         for s0, s1 in zip(edges[:-1], edges[1:]):
