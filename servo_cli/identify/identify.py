@@ -664,7 +664,7 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
 
 def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd: _Reader, sig: _Signals | None,
                  nonlinear: bool) -> tuple[uncertainty.Uncertainty, list[str]]:
-    """The refits of :mod:`.uncertainty` (2 k; the stricter selection) and what they give: the
+    """The refits of :mod:`.uncertainty` (2 k, 2 k_v, the stricter selection) and what they give: the
     statistical and systematic parts of the intervals, and the disagreement warnings."""
     need = max(20 * rd.sums.p, 4)
     refits: dict[str, tuple[dict, dict] | None] = {}
