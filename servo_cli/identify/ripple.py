@@ -35,7 +35,6 @@ import numpy as np
 from servo_cli import _core
 from servo_cli.identify.filters import filter_columns
 from servo_cli.identify.models import FrictionModel
-from servo_cli.identify.regression import solve
 
 MAX_GRID = 2000
 #: The grid stops where H passes a tenth of the ripple at the median speed: omega v k = 3.
@@ -43,6 +42,15 @@ FILTER_LIMIT = 3.0
 MIN_SHARE = 0.01
 #: The forward and backward fits of a ripple must agree within this share of its amplitude.
 DIRECTION_AGREEMENT = 0.5
+#: The fits on the samples faster and slower than the median speed must agree within this
+#: (looser: the filter attenuates a ripple at speed, the fast samples' fit is the noisier).
+SPEED_AGREEMENT = 1.0
+#: The check's false-alarm rate on a residual without ripple (the scan-max test's level).
+FALSE_ALARM = 0.01
+#: Sign-flip patterns of the scan-max null (all 2^(G-1) of them when fewer).
+FLIPS = 1999
+#: Each block's ripple scores are scanned from this many k before its first row.
+WARMUP_K_SCORES = 16.0
 
 
 def omega_grid(sig, dt: float, k: float, omega_range=None) -> np.ndarray:
@@ -134,6 +142,15 @@ class _Scan:
         rss, coef = self._solve_sums((self.X0.T @ R)[None], (R.T @ R)[None], (R.T @ self.y)[None])
         return float(rss[0]), coef[0]
 
+    def solve_split(self, omega: float, rows: np.ndarray) -> np.ndarray:
+        """The ripple coefficients at ``omega`` fitted separately on two sets of the used rows
+        (``rows`` True / False; the filtered columns split, so a ripple gives the same
+        coefficients on both): (cos_true, sin_true, cos_false, sin_false)."""
+        R = self._columns(omega)[self.sig.used]
+        sel = rows[self.sig.used][:, None]
+        R = np.hstack([R * sel, R * ~sel])
+        return self._solve_sums((self.X0.T @ R)[None], (R.T @ R)[None], (R.T @ self.y)[None])[1][0]
+
     def rss(self, omega: float) -> float:
         return self.solve(omega)[0]
 
@@ -173,31 +190,120 @@ def find_omega(model: FrictionModel, sig, k, dt, block, omega_range, sums_fn) ->
     return _search(_Scan(model, sig, k, dt, block, sums_fn), grid)
 
 
-def periodicity_warning(model: FrictionModel, sig, k, dt, block, fit, sums_fn) -> str | None:
-    """A warning when the residual of ``fit`` is periodic in position (see the module notes)."""
+def _block_scores(scan: _Scan, grid: np.ndarray, block: float) -> np.ndarray:
+    """The restricted (no-ripple) score of the two ripple coefficients per block and grid
+    frequency, the base columns partialled out: ``u_b(omega) = (R_b - X0_b Gamma)^T e0_b``
+    with ``e0`` the base fit's residual and ``Gamma = A0^+ X0^T R``; shape (G, M, 2).
+
+    ``R_b^T e0_b`` comes from ``_core.ripple_scan`` on each block's rows and the ``WARMUP_K_SCORES k``
+    before them (the filter's start-up there has decayed below 1e-6 by the block's first row)."""
+    sig, k, dt = scan.sig, scan.k, scan.dt
+    used = np.flatnonzero(sig.used)
+    ids = np.floor(sig.time[used] / block).astype(np.int64)
+    _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    G, M = len(first), len(grid)
+    step = (grid[-1] - grid[0]) / (M - 1) if M > 1 else 0.0
+    theta0 = np.linalg.lstsq(scan.X0, scan.y, rcond=None)[0]
+    e0 = np.zeros(len(sig.time))
+    e0[used] = scan.y - scan.X0 @ theta0
+    q = np.zeros((G, scan.X0.shape[1]))
+    np.add.at(q, inverse, scan.X0 * e0[used][:, None])  # X0_b^T e0_b
+    C = scan.sums(grid[0], step, M)[0]  # X0^T R (M, p, 2)
+    scale = np.sqrt(np.diag(scan.A0))
+    scale[scale == 0] = 1
+    A0inv = np.linalg.pinv(scan.A0 / np.outer(scale, scale), hermitian=True) / np.outer(scale, scale)
+    gamma = np.einsum("pq,mqj->mpj", A0inv, C)
+    r = np.empty((G, M, 2))
+    warm = int(math.ceil(WARMUP_K_SCORES * k / dt))
+    starts = np.asarray(sig.starts, dtype=np.int64)
+    bounds = np.r_[first, len(used)]
+    for g in range(G):
+        i0, i1 = used[bounds[g]], used[bounds[g + 1] - 1] + 1  # the block's rows
+        s0 = max(i0 - warm, 0)
+        inner = starts[(starts > s0) & (starts < i1)] - s0
+        mask = np.zeros(i1 - s0, np.uint8)
+        mask[used[bounds[g]:bounds[g + 1]] - s0] = 1
+        col = np.ascontiguousarray(e0[s0:i1])
+        r[g] = _core.ripple_scan(np.ascontiguousarray(sig.position[s0:i1]), np.r_[0, inner].astype(np.int64), mask,
+                                 col[:, None], col, k, dt, float(grid[0]), float(step), M)[2]
+    return r - np.einsum("mpj,gp->gmj", gamma, q)
+
+
+def scan_max_test(scores: np.ndarray, flips: int = FLIPS, seed: int = 0) -> tuple[float, int]:
+    """p-value of the scan maximum of the self-normalised block score statistic
+    ``T(omega) = S^T V^-1 S``, ``S = sum_b u_b(omega)``, ``V = sum_b u_b u_b^T``, under sign
+    flips of the blocks (the null: independent blocks with scores symmetric about 0; ``V`` is
+    invariant under flips). All ``2^(G-1)`` patterns (``T`` is even in the flips) when they
+    are at most ``flips``, else ``flips`` random ones. Returns ``(p, index of the maximum)``."""
+    G, M, _ = scores.shape
+    V = np.einsum("gmi,gmj->mij", scores, scores)
+    tr = np.einsum("mii->m", V)
+    det = V[:, 0, 0] * V[:, 1, 1] - V[:, 0, 1] ** 2
+    ok = (tr > 0) & (det > 1e-12 * tr**2)
+    if not ok.any():
+        return 1.0, 0
+    # z_b = V^{-1/2} u_b (Cholesky factor), T = ||sum_b eps_b z_b||^2
+    L = np.linalg.cholesky(np.where(ok[:, None, None], V, np.eye(2)))
+    z = np.linalg.solve(L[None], scores[..., None])[..., 0] * ok[None, :, None]
+    Z = z.reshape(G, 2 * M)
+    observed = np.sum(Z.sum(axis=0).reshape(M, 2) ** 2, axis=1)
+    t_obs, at = float(observed.max()), int(np.argmax(observed))
+    if G - 1 <= math.log2(flips):  # every pattern, the first sign fixed
+        n = 2 ** (G - 1)
+        bits = (np.arange(n)[:, None] >> np.arange(G - 1)[None, :]) & 1
+        eps = np.hstack([np.ones((n, 1)), 1.0 - 2.0 * bits])
+        exceed, total = 0, 0
+    else:
+        eps = np.random.default_rng(seed).choice([-1.0, 1.0], size=(flips, G))
+        exceed, total = 1, 1  # the observed pattern counts (a valid randomisation test)
+    for lo in range(0, len(eps), 256):
+        S = eps[lo:lo + 256] @ Z
+        t = np.max(np.sum(S.reshape(len(S), M, 2) ** 2, axis=2), axis=1)
+        exceed += int(np.sum(t >= t_obs * (1 - 1e-12)))
+        total += len(S)
+    return exceed / total, at
+
+
+def periodicity_test(model: FrictionModel, sig, k, dt, block, sums_fn) -> dict | None:
+    """The check's numbers: the scan-max p-value, the refined omega, its share of the residual
+    sum of squares, the ripple coefficients and the forward/backward ones (``None``: no grid)."""
     grid = omega_grid(sig, dt, k)
     if len(grid) < 2 or sig.used.sum() < 10:
         return None
     scan = _Scan(model, sig, k, dt, block, sums_fn)
+    p, _ = scan_max_test(_block_scores(scan, grid, block))
     omega = _search(scan, grid)
-    share = 1 - scan.rss(omega) / scan.rss0 if scan.rss0 > 0 else 0.0
-    with_ripple = FrictionModel(model.kind, model.stribeck_velocity, omega)
-    rfit = solve(sums_fn(with_ripple, sig, k, dt, block, design=False)[0])
-    c = rfit.theta[-2:]
-    cov = rfit.cov[-2:, -2:]
-    try:
-        wald = float(c @ np.linalg.solve(cov, c))
-    except np.linalg.LinAlgError:
-        return None
-    if not (wald > 2 * math.log(100 * len(grid)) and share >= MIN_SHARE):
+    rss, c = scan.solve(omega)
+    share = 1 - rss / scan.rss0 if scan.rss0 > 0 else 0.0
+    per = scan.solve(omega, per_direction=True)[1]
+    speed = np.abs(sig.velocity)
+    split = scan.solve_split(omega, speed > np.median(speed[sig.used]))
+    return {"p": p, "omega": omega, "share": share, "coef": c, "forward": per[:2], "backward": per[2:],
+            "fast": split[:2], "slow": split[2:], "grid": len(grid)}
+
+
+def _agree(one: np.ndarray, other: np.ndarray, tolerance: float) -> bool:
+    """``|one - other| <= tolerance |one + other| / 2``."""
+    return bool(np.linalg.norm(one - other) <= tolerance * 0.5 * np.linalg.norm(one + other))
+
+
+def periodicity_warning(model: FrictionModel, sig, k, dt, block, fit, sums_fn) -> str | None:
+    """A warning when the residual of ``fit`` is periodic in position (see the module notes)."""
+    return warning_from(periodicity_test(model, sig, k, dt, block, sums_fn))
+
+
+def warning_from(test: dict | None) -> str | None:
+    """The warning of :func:`periodicity_test`'s numbers, or ``None``."""
+    if test is None or not (test["p"] < FALSE_ALARM and test["share"] >= MIN_SHARE):
         return None
     # A ripple is a function of the position alone: fitted separately on the samples moving
-    # forward and backward it must agree. A residual tied to the motion (reversals, a repeated
-    # trajectory) that happens to look periodic in x does not.
-    per = scan.solve(omega, per_direction=True)[1]
-    forward, backward = per[:2], per[2:]
-    if np.linalg.norm(forward - backward) > DIRECTION_AGREEMENT * 0.5 * np.linalg.norm(forward + backward):
+    # forward and backward, and on the samples faster and slower than the median speed, it must
+    # agree. A residual tied to the motion (the reversals, a repeated trajectory, on which any
+    # function of the speed is one of x) that happens to look periodic in x does not.
+    if not (_agree(test["forward"], test["backward"], DIRECTION_AGREEMENT)
+            and _agree(test["fast"], test["slow"], SPEED_AGREEMENT)):
         return None
-    amp = math.hypot(*c)
+    omega, amp, share = test["omega"], math.hypot(*test["coef"]), test["share"]
     return (f"the residual is periodic in position: omega = {omega:.6g} rad/m (period {2 * math.pi / omega * 1e3:.4g} mm), "
-            f"amplitude {amp:.3g} N, {100 * share:.3g} % of the residual sum of squares; identify with --ripple")
+            f"amplitude {amp:.3g} N, {100 * share:.3g} % of the residual sum of squares (p = {test['p']:.2g}, "
+            f"scan maximum under sign flips of the blocks); identify with --ripple")
