@@ -25,6 +25,7 @@ from typing import Any, Callable
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify.filters import MAX_LOW_WEIGHT, Rows, SignalFilters, filter_columns
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
@@ -95,6 +96,7 @@ class IdentifyResult:
     dt: float
     min_speed: float
     warnings: list[str] = field(default_factory=list)
+    diagnosis: list[dict] = field(default_factory=list)  # a poor fit's causes (diagnosis.Cause.as_dict)
     validation: list[Validation] = field(default_factory=list)
     excluded: list[dict] = field(default_factory=list)
     model: FrictionModel | None = None
@@ -116,6 +118,7 @@ class IdentifyResult:
             "validation": [v.as_dict() for v in self.validation],
             "excluded": list(self.excluded),
             "warnings": list(self.warnings),
+            "diagnosis": [dict(d) for d in self.diagnosis],
         }
 
 
@@ -389,7 +392,9 @@ def _nl(model: FrictionModel) -> dict:
     return {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
 
 
-def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float) -> list[str]:
+def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float, causes=()) -> list[str]:
+    """The identifiability warnings; ``causes``: the diagnosis of a poor fit (its messages are
+    warnings too, and they replace the guess at the cause of a wide interval of b or a)."""
     out = []
     if fit.rank_deficient:
         out.append(f"the regression is singular or nearly so (condition {fit.condition:.3g}): the log does not "
@@ -400,8 +405,10 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
     if values["a"] > 0:
         out.append(f"a = {values['a']:.4g} > 0 is a negative damping: a force the model lacks is correlated "
                    f"with the velocity")
-    checks = {"b": ("the acceleration does not excite it (constant velocity?)", WIDE_INTERVAL),
-              "a": ("the velocity does not vary enough", WIDE_INTERVAL)}
+    masked = (f"an unmodelled force correlated with the {', '.join(c.cause for c in causes)} masks it (see the "
+              f"diagnosis)") if causes else None
+    checks = {"b": (masked or "the acceleration does not excite it (constant velocity?)", WIDE_INTERVAL),
+              "a": (masked or "the velocity does not vary enough", WIDE_INTERVAL)}
     for name in ("friction_coulomb", "friction_static", "friction_coulomb_positive", "friction_coulomb_negative",
                  "friction_viscous_positive", "friction_viscous_negative", "stribeck_velocity", "ripple_amplitude",
                  "ripple_omega"):
@@ -414,7 +421,7 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
         if not math.isfinite(half) or half > share * abs(value):
             rel = f"+-{100 * half / abs(value):.3g} %" if value != 0 and math.isfinite(half) else "undetermined"
             out.append(f"{name} is not identifiable from this log: {why} (95 % interval {rel})")
-    return out
+    return out + [f"poor fit: {c.message}" for c in causes]
 
 
 def _check_options(options: IdentifyOptions) -> None:
@@ -456,10 +463,13 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     cov, nl_var = (_nonlinear_cov(model, sig, k, dt, block, fit.theta) if nonlinear else (fit.cov, {}))
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
-    warnings = _warnings(model, fit, values, errors, t)
-    if not options.ripple and options.check_periodicity and sig is not None:
-        # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
-        warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,
+    # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
+    head = sig.head(KEEP_LIMIT) if sig is not None else None
+    causes = (diagnosis_mod.diagnosis(model, head, k, dt, block, _sums_from_signals)
+              if head is not None and diagnosis_mod.is_poor(values, errors, t, fit.relative_error) else [])
+    warnings = _warnings(model, fit, values, errors, t, causes)
+    if not options.ripple and options.check_periodicity and head is not None:
+        warnings += [w for w in (ripple_mod.periodicity_warning(model, head, k, dt, block, fit,
                                                                 _sums_from_signals),) if w]
     excluded = _excluded(replayed)
     warnings += _bad_sample_warning(excluded)
@@ -468,7 +478,7 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         interval95={n: (v - t * errors[n], v + t * errors[n]) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
-        warnings=warnings, excluded=excluded, model=model, theta=fit.theta,
+        warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model, theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
     )
     for other in validate:
