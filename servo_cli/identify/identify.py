@@ -43,6 +43,9 @@ DEFAULT_MIN_SPEED = 5e-4
 KEEP_LIMIT = 50_000
 #: Warn when a 95 % interval's half-width exceeds this share of the value (b, a; friction: 2x).
 WIDE_INTERVAL = 0.1
+#: Above this condition a wide interval of b or a is put down to the excitation (EMPS: 4.6;
+#: constant speed with instant reversals: 1.2e4).
+EXCITATION_CONDITION = 100.0
 
 
 @dataclass
@@ -405,10 +408,17 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
     if values["a"] > 0:
         out.append(f"a = {values['a']:.4g} > 0 is a negative damping: a force the model lacks is correlated "
                    f"with the velocity")
-    masked = (f"an unmodelled force correlated with the {', '.join(c.cause for c in causes)} masks it (see the "
-              f"diagnosis)") if causes else None
-    checks = {"b": (masked or "the acceleration does not excite it (constant velocity?)", WIDE_INTERVAL),
-              "a": (masked or "the velocity does not vary enough", WIDE_INTERVAL)}
+    # Why b or a is undetermined: a force the diagnosis names; else a lack of excitation when the
+    # regression is ill-conditioned; else the residual (noise, or a force not found) masks it.
+    if causes:
+        why_b = why_a = (f"an unmodelled force correlated with the {', '.join(c.cause for c in causes)} masks it "
+                         f"(see the diagnosis)")
+    elif fit.condition > EXCITATION_CONDITION:
+        why_b, why_a = "the acceleration does not excite it (constant velocity?)", "the velocity does not vary enough"
+    else:
+        why_b = why_a = (f"the residual masks it (noise, or an unmodelled force the diagnosis does not find; the "
+                         f"regression is well conditioned, {fit.condition:.3g})")
+    checks = {"b": (why_b, WIDE_INTERVAL), "a": (why_a, WIDE_INTERVAL)}
     for name in ("friction_coulomb", "friction_static", "friction_coulomb_positive", "friction_coulomb_negative",
                  "friction_viscous_positive", "friction_viscous_negative", "stribeck_velocity", "ripple_amplitude",
                  "ripple_omega"):

@@ -18,13 +18,26 @@ smaller ``--k`` reaches higher frequencies. Steps of a quarter of the travel's
 resolution ``2 pi / (max x - min x)`` (at most ``MAX_GRID`` points).
 
 Without ``--ripple``, :func:`periodicity_warning` runs the same scan on the fitted model's
-residual and warns when a sinusoid in position explains a significant share of it: a Wald test
-of the two ripple coefficients with the block-robust covariance, at a level corrected for the
-number of frequencies scanned (Bonferroni: ``W > 2 ln(100 M)``, M grid points), at least
-``MIN_SHARE`` of the residual sum of squares, and the same sinusoid when fitted separately to
-the samples moving forward and backward (a ripple depends on the position only; a residual of
-the reversals on a repeated trajectory can look periodic in x but differs between directions):
-``|c+ - c-| <= DIRECTION_AGREEMENT |c+ + c-|/2``.
+residual and warns when a sinusoid in position explains a significant share of it, at a stated
+false-alarm rate ``FALSE_ALARM`` (1 %) on residuals without ripple:
+
+- the test: for every grid frequency, the restricted (no-ripple) scores of the two ripple
+  coefficients per block, ``u_b = (R_b - X0_b Gamma)^T e0_b`` (:func:`_block_scores`), the
+  self-normalised statistic ``T = S^T V^-1 S`` (``S = sum_b u_b``, ``V = sum_b u_b u_b^T``),
+  its maximum over the grid, and the p-value of that maximum under sign flips of the blocks
+  (:func:`scan_max_test`; all ``2^(G-1)`` patterns for few blocks). Under the null (blocks
+  independent, scores symmetric) the flips leave the distribution unchanged, so the level holds
+  for any number of blocks and frequencies. (The former rule, a chi^2_2 Wald threshold
+  ``2 ln(100 M)`` with the block covariance, is anti-conservative with few blocks: that
+  covariance is an average of G outer products, and at the tail the Bonferroni level asks for,
+  1e-5, its noise dominates: 7 % false alarms at 10 blocks.)
+- at least ``MIN_SHARE`` of the residual sum of squares;
+- a function of the position alone: the sinusoid fitted separately to the samples moving forward
+  and backward agrees (``|c+ - c-| <= DIRECTION_AGREEMENT |c+ + c-| / 2``), and so do the fits on
+  the samples faster and slower than the median speed (``SPEED_AGREEMENT``). On a repeated
+  trajectory (a sine) any function of the speed is a function of x; the residual of the
+  reversals (a few samples each at 1 kHz, deterministic, the same in every period) is
+  significant and periodic-looking, but lives in the slow samples only.
 """
 from __future__ import annotations
 

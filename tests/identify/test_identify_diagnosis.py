@@ -164,3 +164,15 @@ def test_wild_cluster_test_against_an_exact_case():
         stats.append(beta**2 / V)
         obs = stats[0] if obs is None else obs
     assert p == pytest.approx(np.mean(np.array(stats) >= obs * (1 - 1e-12)))
+
+
+def test_noise_alone_names_no_cause_and_no_lack_of_excitation(tmp_path):
+    """The clean axis with 20 V of white noise on the voltage: b's interval is wide (the fit is
+    poor), the diagnosis finds nothing, and the warning blames neither a force nor the
+    excitation (the regression is well conditioned), unlike the constant-speed log of
+    test_identify_uncertainty.py, which keeps 'constant velocity?'."""
+    _axis_log(tmp_path / "noisy.mcap", **RIGID, noise=20.0, seed=1)
+    r = identify(tmp_path / "noisy.mcap")
+    assert _causes(r) == []
+    b = [w for w in r.warnings if w.startswith("b is not identifiable")]
+    assert len(b) == 1 and "constant velocity" not in b[0] and "the residual masks it" in b[0]
