@@ -1,0 +1,170 @@
+#!/usr/bin/env python3
+"""The false-alarm rates and detection figures of docs/identify.md's residual checks.
+
+Run from the repository root (each part prints one line; minutes on a shared 2-core machine):
+
+    python docs/scripts/identify_checks.py null 600        # periodicity: synthetic residuals
+    python docs/scripts/identify_checks.py sims 48 --seed 7 # periodicity: simulated logs, no ripple
+    python docs/scripts/identify_checks.py power 20         # periodicity: a ripple under noise
+    python docs/scripts/identify_checks.py diagnosis 300    # diagnosis: residuals without structure
+
+``null``: regressions in memory through identify's filters (a two-sine trajectory, 5-15 s at
+1 kHz, k = 10 ms, the filtered input exactly ``X theta + e``, ``e`` AR(1) with rho in
+0.9-0.998, 6 to 50 blocks): the scan-max p-value's distribution and the warnings.
+``sims``: closed-loop simulations without ripple (0.1 or 1 kHz, random reference, friction,
+encoder, AR(1) voltage noise of 0, 0.3 or 1 N), identified with coulomb or stribeck; the
+warnings of the check and of the former rule (a chi^2 Wald at ``2 ln(100 M)``, the direction
+agreement, no speed agreement; re-implemented here from the block fit).
+``power``: a ripple of 0.4, 0.8, 1.6 N (omega 314 rad/m) in the ``null`` regressions (1 N AR(1)
+noise, rho 0.95, 20 blocks).
+``diagnosis``: the ``null`` regressions (rho 0.9-0.95, 8-40 blocks): how often the diagnosis
+names a family, and its test alone (no share threshold).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+
+import numpy as np
+from scipy.signal import lfilter
+
+from servo_cli.identify import diagnosis, ripple
+from servo_cli.identify.filters import SignalFilters, filter_columns
+from servo_cli.identify.identify import IdentifyOptions, _Signals, _sums_from_signals, identify
+from servo_cli.identify.models import FrictionModel
+from servo_cli.identify.regression import solve
+
+THETA = np.array([0.69, 133.0, 10.0, 0.3])
+
+
+def regression(rng, duration, ripple_amplitude=0.0, rho=None, rho_max=0.998, sd=1.0, dt=1e-3, k=1e-2):
+    t = np.arange(int(duration / dt)) * dt
+    f, A = rng.uniform(0.3, 2.0), rng.uniform(0.02, 0.1)
+    f2, A2 = rng.uniform(0.1, 3.0), rng.uniform(0, 0.3) * A
+    x = A * np.sin(2 * np.pi * f * t) + A2 * np.sin(2 * np.pi * f2 * t + rng.uniform(0, 2 * np.pi))
+    model = FrictionModel("coulomb")
+    rows = SignalFilters(model, k=k, dt=dt, min_speed=5e-4).push(t, x, np.zeros_like(t))
+    sig = _Signals.concat([rows])
+    rho = rng.uniform(0.9, rho_max) if rho is None else rho
+    e = lfilter([1.0], [1.0, -rho], rng.normal(size=len(sig.time)) * sd * math.sqrt(1 - rho**2),
+                zi=[rng.normal() * sd * rho])[0]
+    if ripple_amplitude:
+        e = e + ripple_amplitude * filter_columns(lambda v, xx: np.sin(314.0 * xx)[:, None], sig.velocity,
+                                                  sig.position, sig.starts, k, dt)[:, 0]
+    sig.uf = np.column_stack([sig.acc, sig.vel, rows.columns]) @ THETA + e
+    return model, sig, rows, k, dt
+
+
+def old_rule(model, sig, k, dt, block, test) -> bool:
+    """The former rule on the same scan: chi^2_2 Wald of the ripple at the refined omega with the
+    block covariance above 2 ln(100 M), share >= 1 %, direction agreement."""
+    with_ripple = FrictionModel(model.kind, model.stribeck_velocity, test["omega"])
+    fit = solve(_sums_from_signals(with_ripple, sig, k, dt, block, design=False)[0])
+    c, cov = fit.theta[-2:], fit.cov[-2:, -2:]
+    wald = float(c @ np.linalg.solve(cov, c))
+    return (wald > 2 * math.log(100 * test["grid"]) and test["share"] >= ripple.MIN_SHARE
+            and ripple._agree(test["forward"], test["backward"], ripple.DIRECTION_AGREEMENT))
+
+
+def null(n, seed):
+    rng = np.random.default_rng(seed)
+    ps, new, old = [], 0, 0
+    for i in range(n):
+        model, sig, _, k, dt = regression(rng, rng.uniform(5, 15))
+        block = sig.time[-1] / (6, 8, 10, 12, 16, 20, 30, 40, 50)[i % 9] * 1.0001
+        test = ripple.periodicity_test(model, sig, k, dt, block, _sums_from_signals)
+        ps.append(test["p"])
+        new += ripple.warning_from(test) is not None
+        old += old_rule(model, sig, k, dt, block, test)
+    ps = np.array(ps)
+    print(f"null, {n} realisations: P(p < 0.01) = {np.mean(ps < 0.01):.3f}, P(p < 0.05) = {np.mean(ps < 0.05):.3f}, "
+          f"P(p < 0.1) = {np.mean(ps < 0.1):.3f}, P(p < 0.5) = {np.mean(ps < 0.5):.3f}; warnings {new} "
+          f"({100 * new / n:.2g} %), former rule {old} ({100 * old / n:.2g} %)")
+
+
+def sims(n, seed):
+    from servo_cli.log.importers import import_arrays
+    from servo_cli.sim.scenario import Scenario
+    from servo_cli.sim.simulation import simulate
+
+    rng = np.random.default_rng(seed)
+    new = old = 0
+    seen = {}
+    original = ripple.periodicity_test
+
+    def spy(*args):
+        seen["args"], seen["test"] = args, original(*args)
+        return seen["test"]
+
+    ripple.periodicity_test = spy
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(n):
+            dt = (1e-4, 1e-3)[i % 2]
+            fs = float(rng.choice([10.0, 20.0]))
+            s = Scenario(reference_frequency=float(rng.uniform(0.5, 3)), reference_amplitude=float(rng.uniform(0.02, 0.1)),
+                         load_amplitude=0.0, k=2e-3, smo_k=2e-3, p=1000.0, L=1000.0, measurement="encoder",
+                         encoder_resolution=float(rng.choice([1e-7, 1e-6])), dt=dt, substeps=2 if dt < 5e-4 else 10,
+                         duration=float(rng.uniform(2, 4) if dt < 5e-4 else rng.uniform(4, 12)), friction_static=fs,
+                         friction_coulomb=float(rng.uniform(5, 10)), ripple_amplitude=0.0,
+                         friction_viscous=float(rng.uniform(0, 20)))
+            run = simulate(s)
+            sd, rho = float(rng.choice([0.0, 0.3, 1.0])), float(rng.uniform(0.9, 0.99))
+            e = lfilter([1.0], [1.0, -rho], rng.normal(size=len(run.time)) * sd * math.sqrt(1 - rho**2)) if sd else 0.0
+            path = os.path.join(tmp, f"null{i}.mcap")
+            import_arrays(run.time, run.measured_position, run.voltage + e, path)
+            friction = "stribeck" if (fs > 10 and rng.uniform() < 0.5) else "coulomb"
+            r = identify(path, IdentifyOptions(friction=friction))
+            new += any("periodic" in w for w in r.warnings)
+            model, sig, k, dtt, block, _ = seen["args"]
+            old += old_rule(model, sig, k, dtt, block, seen["test"])
+    ripple.periodicity_test = original
+    print(f"sims, {n} logs without ripple (seed {seed}): warnings {new}, former rule {old}")
+
+
+def power(n, seed):
+    for amplitude in (0.4, 0.8, 1.6):
+        rng = np.random.default_rng(seed)
+        new = old = 0
+        for _ in range(n):
+            model, sig, _, k, dt = regression(rng, 10.0, ripple_amplitude=amplitude, rho=0.95)
+            block = sig.time[-1] / 20 * 1.0001
+            test = ripple.periodicity_test(model, sig, k, dt, block, _sums_from_signals)
+            new += ripple.warning_from(test) is not None
+            old += old_rule(model, sig, k, dt, block, test)
+        print(f"power, ripple {amplitude} N, 1 N AR(1) noise, 20 blocks: warns {new}/{n}, former rule {old}/{n}")
+
+
+def diagnosis_null(n, seed):
+    rng = np.random.default_rng(seed)
+    named = tested = 0
+    for i in range(n):
+        model, sig, rows, k, dt = regression(rng, rng.uniform(5, 15), rho_max=0.95)
+        used = sig.used
+        X = np.column_stack([sig.acc, sig.vel, rows.columns])[used]
+        blocks, G = diagnosis._block_index(sig, sig.time[-1] / (8, 10, 12, 16, 20, 30, 40)[i % 7] * 1.0001)
+        cols = {name: c[used] for name, c in diagnosis.family_columns(sig, k, dt).items()}
+        y = sig.uf[used]
+        named += bool(diagnosis.diagnose(X, y, cols, blocks, G, seed=i))
+        share, diagnosis.MIN_SHARE = diagnosis.MIN_SHARE, -1.0
+        tested += bool(diagnosis.diagnose(X, y, cols, blocks, G, seed=i))
+        diagnosis.MIN_SHARE = share
+    print(f"diagnosis, {n} realisations without structure: a family named {named} ({100 * named / n:.2g} %), "
+          f"by the test alone {tested} ({100 * tested / n:.2g} %)")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("part", choices=("null", "sims", "power", "diagnosis"))
+    parser.add_argument("n", type=int)
+    parser.add_argument("--seed", type=int, default=None)
+    args = parser.parse_args(argv)
+    seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2}
+    seed = args.seed if args.seed is not None else seeds[args.part]
+    {"null": null, "sims": sims, "power": power, "diagnosis": diagnosis_null}[args.part](args.n, seed)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
