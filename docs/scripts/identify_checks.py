@@ -7,6 +7,7 @@ Run from the repository root (each part prints one line; minutes on a shared 2-c
     python docs/scripts/identify_checks.py sims 48 --seed 7 # periodicity: simulated logs, no ripple
     python docs/scripts/identify_checks.py power 20         # periodicity: a ripple under noise
     python docs/scripts/identify_checks.py diagnosis 300    # diagnosis: residuals without structure
+    python docs/scripts/identify_checks.py axes 1           # diagnosis: axes with a known missing force
 
 ``null``: regressions in memory through identify's filters (a two-sine trajectory, 5-15 s at
 1 kHz, k = 10 ms, the filtered input exactly ``X theta + e``, ``e`` AR(1) with rho in
@@ -19,6 +20,9 @@ agreement, no speed agreement; re-implemented here from the block fit).
 noise, rho 0.95, 20 blocks).
 ``diagnosis``: the ``null`` regressions (rho 0.9-0.95, 8-40 blocks): how often the diagnosis
 names a family, and its test alone (no share threshold).
+``axes``: the simulated axes of tests/identify/test_identify_diagnosis.py (a rigid axis under a
+PD loop, 12 s at 1 kHz): what identify reports, and what the diagnosis says when forced (on a
+fit that is not poor).
 """
 from __future__ import annotations
 
@@ -38,6 +42,8 @@ from servo_cli.identify.models import FrictionModel
 from servo_cli.identify.regression import solve
 
 THETA = np.array([0.69, 133.0, 10.0, 0.3])
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "tests", "identify"))  # the test's simulated axes
 
 
 def regression(rng, duration, ripple_amplitude=0.0, rho=None, rho_max=0.998, sd=1.0, dt=1e-3, k=1e-2):
@@ -155,15 +161,51 @@ def diagnosis_null(n, seed):
           f"by the test alone {tested} ({100 * tested / n:.2g} %)")
 
 
+def axes(n, seed):
+    import test_identify_diagnosis as T
+
+    from servo_cli.identify import diagnosis as D
+
+    cases = {"clean": dict(T.RIGID), "pendulum (gravity 7.08 V)": dict(T.PENDULUM),
+             "slow load (15 N, 0.08 Hz)": dict(T.RIGID, force=lambda t, x, v: 15.0 * math.sin(2 * math.pi * 0.08 * t)),
+             "asymmetric friction (+60 N s/m, +4 N forward)": dict(T.RIGID, force=lambda t, x, v: 60.0 * max(v, 0.0)
+                                                                   + 4.0 * (v > 0)),
+             "mass 30 % larger forward": dict(T.RIGID, mass_forward=0.3),
+             "voltage 3 ms late": None,
+             "20 V voltage noise": dict(T.RIGID, noise=20.0, seed=1)}
+    print("| axis | b | force error | poor | diagnosis | forced diagnosis |")
+    print("| --- | ---: | ---: | --- | --- | --- |")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, kw in cases.items():
+            if kw is None:
+                continue
+            path = os.path.join(tmp, "axis.mcap")
+            T._axis_log(path, **kw)
+            r = identify(path)
+            poor = D.is_poor(r.parameters, r.stderr, solve_t(r), r.relative_force_error)
+            is_poor, D.is_poor = D.is_poor, (lambda *a: True)
+            forced = identify(path).diagnosis
+            D.is_poor = is_poor
+            fmt = lambda d: ", ".join(f"{c['cause']} {100 * c['share']:.3g} %" for c in d) or "-"  # noqa: E731
+            print(f"| {name} | {r.parameters['b']:.4g} | {100 * r.relative_force_error:.3g} % | {'yes' if poor else 'no'} "
+                  f"| {fmt(r.diagnosis)} | {fmt(forced)} |")
+
+
+def solve_t(r) -> float:
+    from servo_cli.identify.regression import t_quantile_975
+
+    return t_quantile_975(r.blocks - 1)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("null", "sims", "power", "diagnosis"))
+    parser.add_argument("part", choices=("null", "sims", "power", "diagnosis", "axes"))
     parser.add_argument("n", type=int)
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args(argv)
-    seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2}
+    seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2, "axes": 0}
     seed = args.seed if args.seed is not None else seeds[args.part]
-    {"null": null, "sims": sims, "power": power, "diagnosis": diagnosis_null}[args.part](args.n, seed)
+    {"null": null, "sims": sims, "power": power, "diagnosis": diagnosis_null, "axes": axes}[args.part](args.n, seed)
 
 
 if __name__ == "__main__":

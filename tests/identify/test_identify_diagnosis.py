@@ -16,10 +16,12 @@ from servo_cli.identify.models import FrictionModel
 from servo_cli.log.importers import import_arrays
 
 
-def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, resolution=1e-7, noise=0.2, seed=0):
+def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, resolution=1e-7, noise=0.2, seed=0,
+              mass_forward=0.0):
     """A rigid axis ``b x'' = a x' + u - fc sign(x') - force(t, x, v)`` (sign smoothed over
-    0.1 mm/s; RK4, 4 steps a sample) under a discrete PD loop (``u[n]`` from ``x[n]``, held to
-    ``t[n+1]``, the log's convention) tracking 0.7 Hz + 1.9 Hz sines; logged with 0.2 V noise."""
+    0.1 mm/s; RK4, 4 steps a sample; the mass ``(1 + mass_forward) b`` moving forward) under a
+    discrete PD loop (``u[n]`` from ``x[n]``, held to ``t[n+1]``, the log's convention) tracking
+    0.7 Hz + 1.9 Hz sines; logged with 0.2 V noise."""
     rng = np.random.default_rng(seed)
     n = int(duration / dt)
     t = np.arange(n) * dt
@@ -30,7 +32,8 @@ def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, r
     force = force or (lambda tt, xx, vv: 0.0)
 
     def f(tt, s, uu):
-        return np.array([s[1], (a * s[1] + uu - fc * math.tanh(s[1] / 1e-4) - force(tt, s[0], s[1])) / b])
+        mass = b * (1 + mass_forward * (s[1] > 0))
+        return np.array([s[1], (a * s[1] + uu - fc * math.tanh(s[1] / 1e-4) - force(tt, s[0], s[1])) / mass])
 
     x, u = np.zeros(n), np.zeros(n)
     s, h = np.array([xr[0], vr[0]]), dt / 4
@@ -107,6 +110,18 @@ def test_asymmetric_friction_fitted_as_coulomb_is_the_friction_model(tmp_path):
     from servo_cli.identify.identify import IdentifyOptions
 
     assert _causes(identify(path, IdentifyOptions(friction="asymmetric"))) == []
+
+
+def test_a_mass_per_direction_is_the_acceleration(tmp_path, monkeypatch):
+    """A mass 30 % larger moving forward: the rigid fit averages it (b between the two) and is
+    not poor (force error 0.6 %), so identify reports no diagnosis; forced to diagnose, the
+    diagnosis names the acceleration only (acc sign(v) carries the difference)."""
+    path = tmp_path / "mass.mcap"
+    _axis_log(path, **RIGID, mass_forward=0.3)
+    r = identify(path)
+    assert 0.69 < r.parameters["b"] < 0.69 * 1.3 and _causes(r) == []
+    monkeypatch.setattr(diagnosis, "is_poor", lambda *args: True)
+    assert _causes(identify(path)) == ["acceleration"]
 
 
 def test_false_alarm_rate_on_unstructured_residuals(monkeypatch):
