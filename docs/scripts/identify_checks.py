@@ -4,6 +4,7 @@
 Run from the repository root (each part prints one line; minutes on a shared 2-core machine):
 
     python docs/scripts/identify_checks.py null 600        # periodicity: synthetic residuals
+    python docs/scripts/identify_checks.py null 200 --blocks 10   # the same, 10 blocks each
     python docs/scripts/identify_checks.py sims 48 --seed 7 # periodicity: simulated logs, no ripple
     python docs/scripts/identify_checks.py power 20         # periodicity: a ripple under noise
     python docs/scripts/identify_checks.py diagnosis 300    # diagnosis: residuals without structure
@@ -75,18 +76,18 @@ def old_rule(model, sig, k, dt, block, test) -> bool:
             and ripple._agree(test["forward"], test["backward"], ripple.DIRECTION_AGREEMENT))
 
 
-def null(n, seed):
+def null(n, seed, blocks=None):
     rng = np.random.default_rng(seed)
     ps, new, old = [], 0, 0
     for i in range(n):
         model, sig, _, k, dt = regression(rng, rng.uniform(5, 15))
-        block = sig.time[-1] / (6, 8, 10, 12, 16, 20, 30, 40, 50)[i % 9] * 1.0001
+        block = sig.time[-1] / (blocks or (6, 8, 10, 12, 16, 20, 30, 40, 50)[i % 9]) * 1.0001
         test = ripple.periodicity_test(model, sig, k, dt, block, _sums_from_signals)
         ps.append(test["p"])
         new += ripple.warning_from(test) is not None
         old += old_rule(model, sig, k, dt, block, test)
     ps = np.array(ps)
-    print(f"null, {n} realisations: P(p < 0.01) = {np.mean(ps < 0.01):.3f}, P(p < 0.05) = {np.mean(ps < 0.05):.3f}, "
+    print(f"null, {n} realisations{f', {blocks} blocks' if blocks else ''}: P(p < 0.01) = {np.mean(ps < 0.01):.3f}, P(p < 0.05) = {np.mean(ps < 0.05):.3f}, "
           f"P(p < 0.1) = {np.mean(ps < 0.1):.3f}, P(p < 0.5) = {np.mean(ps < 0.5):.3f}; warnings {new} "
           f"({100 * new / n:.2g} %), former rule {old} ({100 * old / n:.2g} %)")
 
@@ -202,10 +203,14 @@ def main(argv=None) -> None:
     parser.add_argument("part", choices=("null", "sims", "power", "diagnosis", "axes"))
     parser.add_argument("n", type=int)
     parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--blocks", type=int, default=None, help="null: this many blocks (default 6-50)")
     args = parser.parse_args(argv)
     seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2, "axes": 0}
     seed = args.seed if args.seed is not None else seeds[args.part]
-    {"null": null, "sims": sims, "power": power, "diagnosis": diagnosis_null, "axes": axes}[args.part](args.n, seed)
+    if args.part == "null":
+        null(args.n, seed, args.blocks)
+    else:
+        {"sims": sims, "power": power, "diagnosis": diagnosis_null, "axes": axes}[args.part](args.n, seed)
 
 
 if __name__ == "__main__":
