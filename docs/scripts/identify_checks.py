@@ -9,6 +9,7 @@ Run from the repository root (each part prints one line; minutes on a shared 2-c
     python docs/scripts/identify_checks.py power 20         # periodicity: a ripple under noise
     python docs/scripts/identify_checks.py diagnosis 300    # diagnosis: residuals without structure
     python docs/scripts/identify_checks.py axes 1           # diagnosis: axes with a known missing force
+    python docs/scripts/identify_checks.py pendulum 1       # diagnosis: the XL330 pendulum (shared data)
 
 ``null``: regressions in memory through identify's filters (a two-sine trajectory, 5-15 s at
 1 kHz, k = 10 ms, the filtered input exactly ``X theta + e``, ``e`` AR(1) with rho in
@@ -172,14 +173,12 @@ def axes(n, seed):
              "asymmetric friction (+60 N s/m, +4 N forward)": dict(T.RIGID, force=lambda t, x, v: 60.0 * max(v, 0.0)
                                                                    + 4.0 * (v > 0)),
              "mass 30 % larger forward": dict(T.RIGID, mass_forward=0.3),
-             "voltage 3 ms late": None,
+             "voltage applied 3 ms late": dict(T.RIGID, lag=3),
              "20 V voltage noise": dict(T.RIGID, noise=20.0, seed=1)}
     print("| axis | b | force error | poor | diagnosis | forced diagnosis |")
     print("| --- | ---: | ---: | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as tmp:
         for name, kw in cases.items():
-            if kw is None:
-                continue
             path = os.path.join(tmp, "axis.mcap")
             T._axis_log(path, **kw)
             r = identify(path)
@@ -192,6 +191,41 @@ def axes(n, seed):
                   f"| {fmt(r.diagnosis)} | {fmt(forced)} |")
 
 
+def pendulum(n, seed):
+    """The XL330 pendulum recordings (not in the repository), concatenated with 1 s gaps, as CSV,
+    imported and identified; then with BAM's published gravity subtracted from the voltage."""
+    import glob
+    import json
+    import subprocess
+
+    files = sorted(glob.glob("/work/shared/real/xl330_pendulum/2026-*.json"))
+    if not files:
+        print("pendulum: /work/shared/real/xl330_pendulum/ not found")
+        return
+    T, Q, U, t0 = [], [], [], 0.0
+    for f in files:
+        e = json.load(open(f))["entries"]
+        t = np.array([x["timestamp"] for x in e])
+        load = np.array([x["load"] for x in e], dtype=np.int64)
+        load = np.where(load > 32767, load - 65536, load)  # raw uint16, two's complement
+        T.append(t - t[0] + t0)
+        Q.append(np.array([x["position"] for x in e]))
+        U.append(load / 885.0 * np.array([x["input_volts"] for x in e]))
+        t0 = T[-1][-1] + 1.0
+    T, Q, U = map(np.concatenate, (T, Q, U))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, u in (("as recorded", U), ("gravity subtracted", U - 7.0822 * np.sin(Q + 0.017953))):
+            csv, log = os.path.join(tmp, "p.csv"), os.path.join(tmp, "p.mcap")
+            np.savetxt(csv, np.column_stack([T, Q, u]), delimiter=",", header="t,q,u", comments="")
+            subprocess.run([sys.executable, "-m", "servo_cli", "import", csv, "--time", "t", "--position", "q",
+                            "--voltage", "u", "-o", log, "--force"], check=True, capture_output=True)
+            r = identify(log)
+            p = r.parameters
+            print(f"pendulum, {name}: b = {p['b']:.4g}, a = {p['a']:.4g}, force error {100 * r.relative_force_error:.3g} %, "
+                  f"{r.blocks} blocks; diagnosis: "
+                  + (", ".join(f"{d['cause']} {100 * d['share']:.3g} % (p = {d['p']:.2g})" for d in r.diagnosis) or "-"))
+
+
 def solve_t(r) -> float:
     from servo_cli.identify.regression import t_quantile_975
 
@@ -200,17 +234,18 @@ def solve_t(r) -> float:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("null", "sims", "power", "diagnosis", "axes"))
+    parser.add_argument("part", choices=("null", "sims", "power", "diagnosis", "axes", "pendulum"))
     parser.add_argument("n", type=int)
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--blocks", type=int, default=None, help="null: this many blocks (default 6-50)")
     args = parser.parse_args(argv)
-    seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2, "axes": 0}
+    seeds = {"null": 2026, "sims": 7, "power": 99, "diagnosis": 2, "axes": 0, "pendulum": 0}
     seed = args.seed if args.seed is not None else seeds[args.part]
     if args.part == "null":
         null(args.n, seed, args.blocks)
     else:
-        {"sims": sims, "power": power, "diagnosis": diagnosis_null, "axes": axes}[args.part](args.n, seed)
+        {"sims": sims, "power": power, "diagnosis": diagnosis_null, "axes": axes,
+         "pendulum": pendulum}[args.part](args.n, seed)
 
 
 if __name__ == "__main__":

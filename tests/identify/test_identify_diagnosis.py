@@ -17,11 +17,11 @@ from servo_cli.log.importers import import_arrays
 
 
 def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, resolution=1e-7, noise=0.2, seed=0,
-              mass_forward=0.0):
+              mass_forward=0.0, lag=0):
     """A rigid axis ``b x'' = a x' + u - fc sign(x') - force(t, x, v)`` (sign smoothed over
     0.1 mm/s; RK4, 4 steps a sample; the mass ``(1 + mass_forward) b`` moving forward) under a
-    discrete PD loop (``u[n]`` from ``x[n]``, held to ``t[n+1]``, the log's convention) tracking
-    0.7 Hz + 1.9 Hz sines; logged with 0.2 V noise."""
+    discrete PD loop (``u[n]`` from ``x[n]``, held to ``t[n+1]``, the log's convention; applied
+    ``lag`` samples late) tracking 0.7 Hz + 1.9 Hz sines; logged with 0.2 V noise."""
     rng = np.random.default_rng(seed)
     n = int(duration / dt)
     t = np.arange(n) * dt
@@ -40,12 +40,12 @@ def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, r
     for i in range(n):
         x[i] = round(s[0] / resolution) * resolution
         u[i] = kp * (xr[i] - x[i]) + kd * (vr[i] - ((x[i] - x[i - 1]) / dt if i else vr[0]))
-        tt = t[i]
+        tt, ua = t[i], (u[i - lag] if i >= lag else 0.0)
         for _ in range(4):
-            k1 = f(tt, s, u[i])
-            k2 = f(tt + h / 2, s + h / 2 * k1, u[i])
-            k3 = f(tt + h / 2, s + h / 2 * k2, u[i])
-            k4 = f(tt + h, s + h * k3, u[i])
+            k1 = f(tt, s, ua)
+            k2 = f(tt + h / 2, s + h / 2 * k1, ua)
+            k3 = f(tt + h / 2, s + h / 2 * k2, ua)
+            k4 = f(tt + h, s + h * k3, ua)
             s, tt = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), tt + h
     import_arrays(t, x, u + noise * rng.normal(size=n), path)
     return t, x, u
