@@ -88,7 +88,9 @@ def null(n, seed, blocks=None):
         new += ripple.warning_from(test) is not None
         old += old_rule(model, sig, k, dt, block, test)
     ps = np.array(ps)
-    print(f"null, {n} realisations{f', {blocks} blocks' if blocks else ''}: P(p < 0.01) = {np.mean(ps < 0.01):.3f}, P(p < 0.05) = {np.mean(ps < 0.05):.3f}, "
+    where = f", {blocks} blocks" if blocks else ""
+    print(f"null, {n} realisations{where}: P(p < 0.01) = {np.mean(ps < 0.01):.3f}, "
+          f"P(p < 0.05) = {np.mean(ps < 0.05):.3f}, "
           f"P(p < 0.1) = {np.mean(ps < 0.1):.3f}, P(p < 0.5) = {np.mean(ps < 0.5):.3f}; warnings {new} "
           f"({100 * new / n:.2g} %), former rule {old} ({100 * old / n:.2g} %)")
 
@@ -112,7 +114,8 @@ def sims(n, seed):
         for i in range(n):
             dt = (1e-4, 1e-3)[i % 2]
             fs = float(rng.choice([10.0, 20.0]))
-            s = Scenario(reference_frequency=float(rng.uniform(0.5, 3)), reference_amplitude=float(rng.uniform(0.02, 0.1)),
+            s = Scenario(reference_frequency=float(rng.uniform(0.5, 3)),
+                         reference_amplitude=float(rng.uniform(0.02, 0.1)),
                          load_amplitude=0.0, k=2e-3, smo_k=2e-3, p=1000.0, L=1000.0, measurement="encoder",
                          encoder_resolution=float(rng.choice([1e-7, 1e-6])), dt=dt, substeps=2 if dt < 5e-4 else 10,
                          duration=float(rng.uniform(2, 4) if dt < 5e-4 else rng.uniform(4, 12)), friction_static=fs,
@@ -187,7 +190,8 @@ def axes(n, seed):
             forced = identify(path).diagnosis
             D.is_poor = is_poor
             fmt = lambda d: ", ".join(f"{c['cause']} {100 * c['share']:.3g} %" for c in d) or "-"  # noqa: E731
-            print(f"| {name} | {r.parameters['b']:.4g} | {100 * r.relative_force_error:.3g} % | {'yes' if poor else 'no'} "
+            print(f"| {name} | {r.parameters['b']:.4g} | {100 * r.relative_force_error:.3g} % "
+                  f"| {'yes' if poor else 'no'} "
                   f"| {fmt(r.diagnosis)} | {fmt(forced)} |")
 
 
@@ -221,9 +225,9 @@ def pendulum(n, seed):
                             "--voltage", "u", "-o", log, "--force"], check=True, capture_output=True)
             r = identify(log)
             p = r.parameters
-            print(f"pendulum, {name}: b = {p['b']:.4g}, a = {p['a']:.4g}, force error {100 * r.relative_force_error:.3g} %, "
-                  f"{r.blocks} blocks; diagnosis: "
-                  + (", ".join(f"{d['cause']} {100 * d['share']:.3g} % (p = {d['p']:.2g})" for d in r.diagnosis) or "-"))
+            causes = ", ".join(f"{d['cause']} {100 * d['share']:.3g} % (p = {d['p']:.2g})" for d in r.diagnosis)
+            print(f"pendulum, {name}: b = {p['b']:.4g}, a = {p['a']:.4g}, force error "
+                  f"{100 * r.relative_force_error:.3g} %, {r.blocks} blocks; diagnosis: {causes or '-'}")
 
 
 def solve_t(r) -> float:

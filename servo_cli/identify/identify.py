@@ -488,7 +488,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         interval95={n: (v - t * errors[n], v + t * errors[n]) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
-        warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model, theta=fit.theta,
+        warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model,
+        theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
     )
     for other in validate:
