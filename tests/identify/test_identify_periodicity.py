@@ -124,3 +124,42 @@ def test_the_reversals_residual_is_not_a_ripple(tmp_path):
     assert ripple._agree(t["forward"], t["backward"], ripple.DIRECTION_AGREEMENT)
     assert np.linalg.norm(t["fast"]) < 0.2 * np.linalg.norm(t["slow"])
     assert not [w for w in r.warnings if "periodic" in w]
+
+
+def test_block_scores_match_a_direct_computation():
+    """The per-block ripple scores from the sliced C++ scans (each block's rows and 16 k before
+    them) against the direct computation: the ripple columns of the whole log (filter_columns,
+    the interval means by quadrature), the base columns partialled out by least squares, the
+    products with the base residual summed per block. Two segments (a gap restarts the filters
+    mid-log), so a block's warm-up crosses a segment start."""
+    rng = np.random.default_rng(8)
+    dt, k = 1e-3, 1e-2
+    model = FrictionModel("coulomb")
+    filt = SignalFilters(model, k=k, dt=dt, min_speed=5e-4)
+    parts = []
+    for t0, n in ((0.0, 5000), (5.2, 4000)):
+        t = t0 + np.arange(n) * dt
+        x = 0.05 * np.sin(2 * np.pi * 0.9 * t) + 0.01 * np.sin(2 * np.pi * 2.3 * t)
+        if t0:
+            filt.restart()
+        parts.append(filt.push(t, x, np.zeros_like(t)))
+    sig = _Signals.concat(parts)
+    assert len(sig.starts) == 2
+    sig.uf = np.column_stack([sig.acc, sig.vel, np.vstack([p.columns for p in parts])]) @ THETA \
+        + rng.normal(size=len(sig.time))
+    block = 0.6
+    scan = ripple._Scan(model, sig, k, dt, block, _sums_from_signals)
+    full = ripple.omega_grid(sig, dt, k)
+    grid = np.linspace(full[0], full[-1], 3)  # the lowest, a middle and the highest frequency
+    u = ripple._block_scores(scan, grid, block)
+    used = sig.used
+    _, blocks = np.unique(np.floor(sig.time[used] / block), return_inverse=True)
+    X0, y = scan.X0, scan.y
+    e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+    for j, omega in enumerate(grid):
+        R = filter_columns(lambda v, xx: np.column_stack([np.sin(omega * xx), np.cos(omega * xx)]), sig.velocity,
+                           sig.position, sig.starts, k, dt)[used]
+        Rp = R - X0 @ np.linalg.lstsq(X0, R, rcond=None)[0]
+        ref = np.zeros((u.shape[0], 2))
+        np.add.at(ref, blocks, Rp * e0[:, None])
+        assert np.max(np.abs(u[:, j] - ref)) < 1e-5 * np.max(np.abs(ref))
