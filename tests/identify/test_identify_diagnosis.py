@@ -3,12 +3,16 @@ force's family and no other; a clean log gets none; its false-alarm rate on resi
 structure, measured."""
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
 
 import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+from servo_cli.cli.app import main
 from servo_cli.identify import diagnosis
 from servo_cli.identify.filters import SignalFilters
 from servo_cli.identify.identify import _Signals, identify
@@ -96,6 +100,16 @@ def test_slow_external_load_is_a_time_force(tmp_path):
     _axis_log(tmp_path / "load.mcap", **RIGID, force=lambda tt, xx, vv: 15.0 * math.sin(2 * math.pi * 0.08 * tt))
     r = identify(tmp_path / "load.mcap")
     assert _causes(r) == ["time"], r.diagnosis
+    # the command: in --json as "diagnosis", in the text as a warning
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["identify", str(tmp_path / "load.mcap"), "--json", "-q"]) == 0
+    d = json.loads(out.getvalue())["diagnosis"]
+    assert [c["cause"] for c in d] == ["time"] and d[0]["share"] == pytest.approx(r.diagnosis[0]["share"])
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["identify", str(tmp_path / "load.mcap"), "-q"]) == 0
+    assert "warning: poor fit: the residual correlates with the time" in out.getvalue()
 
 
 def test_asymmetric_friction_fitted_as_coulomb_is_the_friction_model(tmp_path):
