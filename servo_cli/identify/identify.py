@@ -25,6 +25,7 @@ from typing import Any, Callable
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify import uncertainty
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
@@ -45,6 +46,9 @@ DEFAULT_MIN_SPEED = 5e-4
 KEEP_LIMIT = 50_000
 #: Warn when a 95 % interval's half-width exceeds this share of the value (b, a; friction: 2x).
 WIDE_INTERVAL = 0.1
+#: Above this condition a wide interval of b or a is put down to the excitation (EMPS: 4.6;
+#: constant speed with instant reversals: 1.2e4).
+EXCITATION_CONDITION = 100.0
 
 
 @dataclass
@@ -100,6 +104,7 @@ class IdentifyResult:
     dt: float
     min_speed: float
     warnings: list[str] = field(default_factory=list)
+    diagnosis: list[dict] = field(default_factory=list)  # a poor fit's causes (diagnosis.Cause.as_dict)
     validation: list[Validation] = field(default_factory=list)
     excluded: list[dict] = field(default_factory=list)
     model: FrictionModel | None = None
@@ -137,6 +142,7 @@ class IdentifyResult:
             "validation": [v.as_dict() for v in self.validation],
             "excluded": list(self.excluded),
             "warnings": list(self.warnings),
+            "diagnosis": [dict(d) for d in self.diagnosis],
         }
         if len(self.runs) > 1:  # --combine: the runs fitted
             out["runs"] = list(self.runs)
@@ -566,7 +572,9 @@ def _nl(model: FrictionModel) -> dict:
     return {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
 
 
-def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float) -> list[str]:
+def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float, causes=()) -> list[str]:
+    """The identifiability warnings; ``causes``: the diagnosis of a poor fit (its messages are
+    warnings too, and they replace the guess at the cause of a wide interval of b or a)."""
     out = []
     if fit.rank_deficient:
         out.append(f"the regression is singular or nearly so (condition {fit.condition:.3g}): the log does not "
@@ -577,8 +585,17 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
     if values["a"] > 0:
         out.append(f"a = {values['a']:.4g} > 0 is a negative damping: a force the model lacks is correlated "
                    f"with the velocity")
-    checks = {"b": ("the acceleration does not excite it (constant velocity?)", WIDE_INTERVAL),
-              "a": ("the velocity does not vary enough", WIDE_INTERVAL)}
+    # Why b or a is undetermined: a force the diagnosis names; else a lack of excitation when the
+    # regression is ill-conditioned; else the residual (noise, or a force not found) masks it.
+    if causes:
+        why_b = why_a = (f"an unmodelled force correlated with the {', '.join(c.cause for c in causes)} masks it "
+                         f"(see the diagnosis)")
+    elif fit.condition > EXCITATION_CONDITION:
+        why_b, why_a = "the acceleration does not excite it (constant velocity?)", "the velocity does not vary enough"
+    else:
+        why_b = why_a = (f"the residual masks it (noise, or an unmodelled force the diagnosis does not find; the "
+                         f"regression is well conditioned, {fit.condition:.3g})")
+    checks = {"b": (why_b, WIDE_INTERVAL), "a": (why_a, WIDE_INTERVAL)}
     for name in ("friction_coulomb", "friction_static", "friction_coulomb_positive", "friction_coulomb_negative",
                  "friction_viscous_positive", "friction_viscous_negative", "stribeck_velocity", "ripple_amplitude",
                  "ripple_omega"):
@@ -591,7 +608,7 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
         if not math.isfinite(half) or half > share * abs(value):
             rel = f"+-{100 * half / abs(value):.3g} %" if value != 0 and math.isfinite(half) else "undetermined"
             out.append(f"{name} is not identifiable from this log: {why} (95 % interval {rel})")
-    return out
+    return out + [f"poor fit: {c.message}" for c in causes]
 
 
 def _check_options(options: IdentifyOptions) -> None:
@@ -637,12 +654,15 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
     unc, refit_warnings = _uncertainty(model, values, errors, t, rd, sig, nonlinear)
-    warnings = _warnings(model, fit, values, errors, t)
+    # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
+    head = sig.head(KEEP_LIMIT) if sig is not None else None
+    causes = (diagnosis_mod.diagnosis(model, head, k, dt, block, _sums_from_signals)
+              if head is not None and diagnosis_mod.is_poor(values, errors, t, fit.relative_error) else [])
+    warnings = _warnings(model, fit, values, errors, t, causes)
     warnings += rd.k_choice.warnings if rd.k_choice is not None else []
     warnings += refit_warnings
-    if not options.ripple and options.check_periodicity and sig is not None:
-        # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
-        warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,
+    if not options.ripple and options.check_periodicity and head is not None:
+        warnings += [w for w in (ripple_mod.periodicity_warning(model, head, k, dt, block, fit,
                                                                 _sums_from_signals),) if w]
     excluded = []
     for run, replayed in zip(runs, replays):
@@ -653,7 +673,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         interval95={n: unc.interval(n, v) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
-        warnings=warnings, excluded=excluded, model=model, theta=fit.theta,
+        warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model,
+        theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
         uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs,
     )
