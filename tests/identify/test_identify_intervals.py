@@ -62,6 +62,8 @@ def test_disagreement_warning_names_the_parameter():
                                          {"b": 1.1, "a": -10.5}, {"b": 0.001, "a": 1.0}, 2.0, "k and 2k")
     assert w is not None and w.startswith("b 1 vs 1.1 at k and 2k") and "a " not in w.split(":")[0]
     assert uncertainty.disagreement_warning("k", {"b": 1.0}, {"b": 0.1}, {"b": 1.1}, {"b": 0.1}, 2.0, "x") is None
+    # beyond the fit's interval (2 x 0.03) but within the reach of both (2 x (0.03 + 0.03)): no warning
+    assert uncertainty.disagreement_warning("k", {"b": 1.0}, {"b": 0.03}, {"b": 1.1}, {"b": 0.03}, 2.0, "x") is None
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +89,11 @@ def test_combine_is_the_sum_of_the_runs_normal_equations(two_runs):
     c = sum(s.totals()[1] for s in sums)
     np.testing.assert_allclose(r.theta, np.linalg.solve(A, c), rtol=1e-10)
     assert r.blocks == sum(s.blocks for s in sums)
+    # the sandwich over the blocks of both runs, none shared: the runs' own block scores at theta
+    G = r.blocks
+    Ainv = np.linalg.inv(A)
+    cov = G / (G - 1) * Ainv @ sum(s.meat(r.theta) for s in sums) @ Ainv
+    assert r.stderr["b"] == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-8)
     assert r.samples_used == sum(s.samples for s in sums)
     assert r.runs == [str(p1), str(p2)]
     # different from either run alone
