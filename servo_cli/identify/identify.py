@@ -214,13 +214,17 @@ class _Reader:
     its filters anew, the sums go on."""
 
     def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool = False,
-                 path: str = "log", *, variants: bool = False, dt: float | None = None, duration: float = math.inf,
-                 resolution: float | None = None, k: float | None = None) -> None:
+                 path: str = "log", *, variants: bool = False, choose: bool | None = None,
+                 strict: bool | None = None) -> None:
         self.model, self.options, self.keep, self.required = model, options, keep, required
         self.path = path
         self.variants = variants
-        self.dt_source = "metadata" if dt is not None else "probe"
-        self.duration, self.resolution = duration, resolution
+        #: choose k from the log's head when --k is not given (and report the noise bias when it is)
+        self.choose = variants if choose is None else choose
+        #: the stricter selection's weights in the rows (``Rows.used_strict``)
+        self.strict = variants if strict is None else strict
+        self.dt_source = "probe"
+        self.duration, self.resolution = math.inf, None
         self.filters: SignalFilters | None = None
         self.sums: BlockSums | None = None
         self.sums_strict: BlockSums | None = None
@@ -230,8 +234,8 @@ class _Reader:
         self.k_choice: KChoice | None = None
         self.rows: list[Rows] = []
         self.kept = 0  # rows kept
-        self.dt, self.block = dt, None
-        self.k = k if k is not None else options.k
+        self.dt, self.block = None, None
+        self.k = options.k
         self.t0 = None
         self.last_t = None
         self.last_u = 0.0
@@ -243,11 +247,24 @@ class _Reader:
         self._waited = 0
         self._offset = 0.0  # added to the times of this run (--combine: runs one after another)
         self._last_time: float | None = None
-        # what must be known before filtering: the sample time, and k (or, with the variants,
-        # the predicted noise bias at the given k): both from the log's head
-        self._need = (HEAD_SAMPLES if variants else 0) if dt is not None else max(PROBE_INTERVALS,
-                                                                                HEAD_SAMPLES if variants else 0)
-        if dt is not None and not variants:
+        self._need = PROBE_INTERVALS
+
+    def prepare(self, dt: float | None, duration: float = math.inf, resolution: float | None = None,
+                path: str | None = None) -> None:
+        """What the log says before its samples: the sample time (its metadata's, or None: probed),
+        its duration and stated encoder resolution (for the choice of k). Filters start here
+        when nothing needs the log's head."""
+        self.path = path or self.path
+        self.duration, self.resolution = duration, resolution
+        if self.filters is not None:
+            return
+        self.dt = dt
+        self.dt_source = "metadata" if dt is not None else "probe"
+        # what must be known before filtering: the sample time, and k (or the predicted noise
+        # bias at the given k): both from the log's head
+        head = HEAD_SAMPLES if self.choose else 0
+        self._need = head if dt is not None else max(PROBE_INTERVALS, head)
+        if dt is not None and not self.choose:
             self.start(dt, self.k if self.k is not None else DEFAULT_K_SAMPLES * dt)
 
     def start(self, dt: float, k: float) -> None:
@@ -256,7 +273,7 @@ class _Reader:
         self.dt, self.k = dt, k
         self.block = self.options.block_seconds or 50 * self.k
         opts = self.options
-        strict = (STRICT_SPEED_FACTOR * opts.min_speed, opts.max_low_weight / STRICT_WEIGHT_DIVISOR) if self.variants else None
+        strict = (STRICT_SPEED_FACTOR * opts.min_speed, opts.max_low_weight / STRICT_WEIGHT_DIVISOR) if self.strict else None
         self.filters = SignalFilters(self.model, k=k, dt=dt, min_speed=opts.min_speed,
                                      max_low_weight=opts.max_low_weight, strict=strict)
         p = len(self.model.column_names())
@@ -309,7 +326,7 @@ class _Reader:
         if self.dt is None:
             self.dt = probe_dt((b["log_time"] for b in self._waiting), self.path, "the position topic").dt
         dt = self.dt
-        if self.variants:
+        if self.choose:
             segments = _head_segments(self._waiting, dt)
             self.k_choice = choose_k(segments, dt, self.duration, self.k, self.resolution)
             k = self.k_choice.k
@@ -443,13 +460,14 @@ def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
 
 def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
           on_progress: Callable[[float], None] | None = None, required: bool = False,
-          variants: bool = False, also: tuple = ()) -> tuple[_Reader, list]:
+          variants: bool = False, also: tuple = (), reader: _Reader | None = None) -> tuple[_Reader, list]:
     """Reads a log (and, with ``also``, more runs of the same axis into the same sums) into a
-    :class:`_Reader`; returns it and the replay results (one per log)."""
+    :class:`_Reader` (``reader``: one of ``model`` to use, e.g. one that consumes the rows,
+    :mod:`.nonlinear`); returns it and the replay results (one per log)."""
     info = _replay_options(path, options)
     infos = [_replay_options(os.fspath(other), options) for other in also]
-    reader = _Reader(model, options, keep, required, path=path, variants=variants, dt=info.dt,
-                     duration=info.duration + sum(i.duration for i in infos), resolution=info.resolution)
+    reader = reader if reader is not None else _Reader(model, options, keep, required, path=path, variants=variants)
+    reader.prepare(info.dt, info.duration + sum(i.duration for i in infos), info.resolution, path)
     results = [replay(path, info.ropts, sink=reader, on_progress=on_progress)]
     reader.finish()
     for other, info in zip(also, infos):
