@@ -2,6 +2,7 @@
 // the `servo_cli._core` module by bind_identify_kernels (called from core.cpp).
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
 
 #include <cmath>
 #include <cstdint>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include <servo_uio/identification_columns.hpp>
+#include <servo_uio/nonlinear_scan.hpp>
 
 namespace py = pybind11;
 using servo_uio::FrictionColumns;
@@ -147,9 +149,118 @@ class IdentificationChains {
   std::vector<Chain> cols_;
 };
 
+
+// servo_uio::NonlinearScan (nonlinear_scan.hpp) for servo_cli.identify.nonlinear: state carried
+// across calls, push() per segment chunk, the totals as arrays.
+class NonlinearScanner {
+ public:
+  NonlinearScanner(double k, double dt, int p, std::vector<double> xs, double omega0, double step, std::size_t count,
+                   bool derivatives)
+      : scan_(k, dt, p, std::move(xs), omega0, step, count, derivatives) {}
+
+  py::object push(const Array& x, const Array& v, bool restart, py::object used, py::object X0, py::object y,
+                  py::object intervals, bool columns) {
+    if (x.ndim() != 1 || v.ndim() != 1 || x.shape(0) != v.shape(0)) throw py::value_error("push: x and v (N,)");
+    const py::ssize_t n = x.shape(0);
+    const py::ssize_t p = scan_.base_columns();
+    Mask mu;
+    Array aX, ay, ai;
+    if (!used.is_none()) {
+      mu = Mask::ensure(used);
+      aX = Array::ensure(X0);
+      ay = Array::ensure(y);
+      if (!mu || !aX || !ay || mu.ndim() != 1 || mu.shape(0) != n || ay.ndim() != 1 || ay.shape(0) != n ||
+          aX.ndim() != 2 || aX.shape(0) != n || aX.shape(1) != p)
+        throw py::value_error("push: used (N,), X0 (N, p) and y (N,)");
+    }
+    if (!intervals.is_none()) {
+      ai = Array::ensure(intervals);
+      if (!ai || ai.ndim() != 1 || ai.shape(0) != n) throw py::value_error("push: intervals (N,)");
+      const double* pi = ai.data();
+      for (py::ssize_t i = 0; i < n; ++i)
+        if (!(std::isfinite(pi[i]) && pi[i] >= 0)) throw py::value_error("push: intervals must be finite and >= 0");
+    }
+    const py::ssize_t q = static_cast<py::ssize_t>(scan_.columns());
+    py::array_t<double> out;
+    double* po = nullptr;
+    if (columns) {
+      out = py::array_t<double>({n, q});
+      po = out.mutable_data();
+    }
+    const double* px = x.data();
+    const double* pv = v.data();
+    const bool sums = !used.is_none();
+    const std::uint8_t* pu = sums ? mu.data() : nullptr;
+    const double* pX = sums ? aX.data() : nullptr;
+    const double* py_ = sums ? ay.data() : nullptr;
+    const double* pi = intervals.is_none() ? nullptr : ai.data();
+    {
+      py::gil_scoped_release release;
+      scan_.push(px, pv, static_cast<std::size_t>(n), restart, pu, pX, py_, pi, po);
+    }
+    if (columns) return std::move(out);
+    return py::none();
+  }
+
+  py::dict sums() const {
+    const py::ssize_t ns = static_cast<py::ssize_t>(scan_.stribeck_count());
+    const py::ssize_t no = static_cast<py::ssize_t>(scan_.ripple_count());
+    const py::ssize_t p = scan_.base_columns();
+    auto make = [](const std::vector<double>& src, std::vector<py::ssize_t> shape) {
+      py::array_t<double> a(shape);
+      std::copy(src.begin(), src.end(), a.mutable_data());
+      return a;
+    };
+    py::dict d;
+    d["xs"] = make(scan_.xs_sums(), {ns, p});
+    d["ss"] = make(scan_.ss(), {ns});
+    d["sy"] = make(scan_.sy(), {ns});
+    d["xr"] = make(scan_.xr(), {no, p, 2});
+    d["rr"] = make(scan_.rr(), {no, 3});
+    d["ry"] = make(scan_.ry(), {no, 2});
+    d["sr"] = make(scan_.sr(), {ns, no, 2});
+    return d;
+  }
+
+  py::ssize_t columns() const { return static_cast<py::ssize_t>(scan_.columns()); }
+
+ private:
+  servo_uio::NonlinearScan scan_;
+};
+
 }  // namespace
 
 void bind_identify_kernels(py::module_& m) {
+  py::class_<NonlinearScanner>(m, "NonlinearScan", R"pbdoc(Streaming scan of the nonlinear identification columns (nonlinear_scan.hpp).
+
+NonlinearScan(k, dt, p, xs, omega0, step, count, derivatives=False): columns
+S_i = H[mean exp(-(v/xs_i)^2) sign(v)] for each xs_i, then R_j = H[mean (sin, cos)(omega_j x)]
+for omega_j = omega0 + j step, j < count (derivatives: d S/d xs, d R/d omega instead).
+push(x, v, restart, used=None, X0=None, y=None, intervals=None, columns=False) per chunk of one
+segment (restart: the chunk starts a segment; intervals: the interval ending at each sample [s],
+None = dt), accumulating the totals with the base columns X0 (N, p) and y over the used rows,
+returning the columns (N, len(xs) + 2 count) when asked. sums(): dict xs (ns, p), ss, sy (ns),
+xr (no, p, 2), rr (no, 3: ss, sc, cc), ry (no, 2), sr (ns, no, 2).)pbdoc")
+      .def(py::init([](double k, double dt, int p, std::vector<double> xs, double omega0, double step,
+                       py::ssize_t count, bool derivatives) {
+             servo_uio::DoublePoleChain<double>::Params fp{k, dt, servo_uio::DoublePoleChain<double>::Hold::zero};
+             const servo_uio::Status st = servo_uio::DoublePoleChain<double>::validate(fp);
+             if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+             if (p < 0 || p > 64) throw py::value_error("p must be in [0, 64]");
+             if (count < 0) throw py::value_error("count must be >= 0");
+             for (double v : xs)
+               if (!(std::isfinite(v) && v > 0)) throw py::value_error("xs must be finite and > 0");
+             if (!(std::isfinite(omega0) && std::isfinite(step))) throw py::value_error("omega0, step must be finite");
+             return NonlinearScanner(k, dt, p, std::move(xs), omega0, step, static_cast<std::size_t>(count), derivatives);
+           }),
+           py::arg("k"), py::arg("dt"), py::arg("p"), py::arg("xs"), py::arg("omega0") = 0.0, py::arg("step") = 0.0,
+           py::arg("count") = 0, py::arg("derivatives") = false)
+      .def("push", &NonlinearScanner::push, py::arg("x"), py::arg("v"), py::arg("restart"), py::arg("used") = py::none(),
+           py::arg("X0") = py::none(), py::arg("y") = py::none(), py::arg("intervals") = py::none(),
+           py::arg("columns") = false)
+      .def("sums", &NonlinearScanner::sums)
+      .def_property_readonly("columns", &NonlinearScanner::columns);
+
   py::class_<IdentificationChains>(m, "IdentificationChains", R"pbdoc(The identification filters of one segment (SignalFilters).
 
 front(x, u) over new samples: (s^2 H x, s H x, H u held, s/(k_v s+1)^2 x with k_v = dt);

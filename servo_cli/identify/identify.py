@@ -11,9 +11,10 @@ quality (relative force error, residual rms), and cross-validation on other logs
 Linear models (``coulomb``, ``asymmetric``, without ripple) are fitted in one streaming pass
 (memory flat in the log's length, apart from the residual-periodicity check, which keeps the
 filtered signals of the first ``KEEP_LIMIT`` rows). ``stribeck`` (nonlinear in ``xs``)
-and ``--ripple`` (nonlinear in ``omega``) keep the filtered signals in memory and refit:
-variable projection (for fixed ``xs``/``omega`` the rest is linear), a scan then a golden
-section search.
+and ``--ripple`` (nonlinear in ``omega``) are fitted in three or four passes over the log,
+flat in memory too (:mod:`.nonlinear`: variable projection, a coarse search on the log's
+head, a local grid on the whole log, a Gauss-Newton step with the nonlinear covariance from
+block sums). ``--plot`` holds every filtered row.
 """
 from __future__ import annotations
 
@@ -271,9 +272,12 @@ def _replay_options(path: str, options: IdentifyOptions) -> tuple[ReplayOptions,
 
 
 def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
-          on_progress: Callable[[float], None] | None = None, required: bool = False) -> tuple[_Reader, Any]:
+          on_progress: Callable[[float], None] | None = None, required: bool = False,
+          reader: _Reader | None = None) -> tuple[_Reader, Any]:
+    """Reads a log through the filters of ``model`` (``reader``: a :class:`_Reader` of it to use,
+    e.g. one that consumes the rows, :mod:`.nonlinear`)."""
     ropts, dt = _replay_options(path, options)
-    reader = _Reader(model, options, keep, required)
+    reader = reader if reader is not None else _Reader(model, options, keep, required)
     if dt is not None:
         reader.start(dt)
     result = replay(path, ropts, sink=reader, on_progress=on_progress)
@@ -349,46 +353,6 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
     return FrictionModel("stribeck", math.exp(best), model.ripple_omega)
 
 
-def _nonlinear_cov(model: FrictionModel, sig: _Signals, k, dt, block, theta: np.ndarray) -> tuple[np.ndarray, dict]:
-    """Block sandwich covariance of (theta, xs, omega) from the Jacobian of the prediction;
-    returns the covariance of theta and the variances of the nonlinear parameters."""
-    _, X = _sums_from_signals(model, sig, k, dt, block)
-    parts = [X]
-    names = []
-    for name in ("stribeck_velocity", "ripple_omega"):
-        value = getattr(model, name)
-        if value is None:
-            continue
-        h = 1e-4 * value
-        up = FrictionModel(model.kind, **{**_nl(model), name: value + h})
-        dn = FrictionModel(model.kind, **{**_nl(model), name: value - h})
-        d = (_predict(_sums_from_signals(up, sig, k, dt, block)[1], theta)
-             - _predict(_sums_from_signals(dn, sig, k, dt, block)[1], theta)) / (2 * h)
-        parts.append(d)
-        names.append(name)
-    e = sig.uf - _predict(X, theta)
-    # J = [X, d...] on the used rows: A = J^T J and the block scores J_b^T e_b are the block
-    # sums of J against e (its X^T y), summed in C++ without assembling J.
-    sums = BlockSums(X.shape[1] + len(names))
-    sums.add_rows(sig.time, block, parts, e, sig.used)
-    A = sums.totals()[0]
-    Ainv = np.linalg.pinv(A, hermitian=True)
-    meat = sums.meat(np.zeros(A.shape[0]))
-    G = sums.blocks
-    cov = (G / (G - 1) if G > 1 else math.inf) * (Ainv @ meat @ Ainv)
-    p = X.shape[1]
-    return cov[:p, :p], {name: float(cov[p + i, p + i]) for i, name in enumerate(names)}
-
-
-def _predict(X: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """``X @ theta`` (einsum: no BLAS threads on a long X)."""
-    return np.einsum("ij,j->i", X, theta)
-
-
-def _nl(model: FrictionModel) -> dict:
-    return {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
-
-
 def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float) -> list[str]:
     out = []
     if fit.rank_deficient:
@@ -442,23 +406,24 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     _check_options(options)
     path = os.fspath(path_or_reader.path if isinstance(path_or_reader, LogReader) else path_or_reader)
     nonlinear = options.friction == "stribeck" or options.ripple
-    start_kind = "coulomb" if options.friction == "stribeck" else options.friction
-    first = FrictionModel(start_kind)
-    rd, replayed = _read(path, first, options, keep=True, on_progress=on_progress,
-                         required=nonlinear or options.keep_signals)
-    _check_log(path, rd, options)
+    if nonlinear:  # in passes over the log, flat in memory (servo_cli/identify/nonlinear.py)
+        from servo_cli.identify import nonlinear as nonlinear_mod
+
+        rd, replayed, model, fit, cov, nl_var, _ = nonlinear_mod.fit(path, options, on_progress)
+    else:
+        model = FrictionModel(options.friction)
+        rd, replayed = _read(path, model, options, keep=True, on_progress=on_progress, required=options.keep_signals)
+        _check_log(path, rd, options)
+        fit = solve(rd.sums)
+        cov, nl_var = fit.cov, {}
     k, dt, block = rd.k, rd.dt, rd.block
     sig = _Signals.concat(rd.rows) if rd.rows else None
     rd.rows = []  # held once, in sig
-    model = _nonlinear_model(options, first, sig, rd)
-    sums = _sums_from_signals(model, sig, k, dt, block, design=False)[0] if nonlinear else rd.sums
-    fit = solve(sums)
-    cov, nl_var = (_nonlinear_cov(model, sig, k, dt, block, fit.theta) if nonlinear else (fit.cov, {}))
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
     warnings = _warnings(model, fit, values, errors, t)
     if not options.ripple and options.check_periodicity and sig is not None:
-        # On the first KEEP_LIMIT rows, as for the linear models (the nonlinear ones hold them all).
+        # On the first KEEP_LIMIT rows (all rows are held only for --plot).
         warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,
                                                                 _sums_from_signals),) if w]
     excluded = _excluded(replayed)
@@ -474,20 +439,6 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     for other in validate:
         result.validation.append(cross_validate(other, result, options))
     return result
-
-
-def _nonlinear_model(options: IdentifyOptions, model: FrictionModel, sig: _Signals, rd: _Reader) -> FrictionModel:
-    """The model with its nonlinear parameters fitted: xs (stribeck), then omega (ripple), then
-    xs again with the ripple in."""
-    k, dt, block, speeds = rd.k, rd.dt, rd.block, (options.min_speed, rd.max_speed)
-    if options.friction == "stribeck":
-        model = _fit_stribeck(FrictionModel("stribeck", 0.1), sig, k, dt, block, speeds)
-    if options.ripple:
-        omega = ripple_mod.find_omega(model, sig, k, dt, block, options.ripple_omega_range, _sums_from_signals)
-        model = FrictionModel(model.kind, model.stribeck_velocity, omega)
-        if model.kind == "stribeck":
-            model = _fit_stribeck(model, sig, k, dt, block, speeds)
-    return model
 
 
 def _bad_sample_warning(excluded: list[dict]) -> list[str]:

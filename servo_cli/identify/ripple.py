@@ -50,12 +50,20 @@ def omega_grid(sig, dt: float, k: float, omega_range=None) -> np.ndarray:
     travel = float(np.ptp(x)) if len(x) else 0.0
     if travel <= 0:
         return np.empty(0)
+    speed = np.abs(sig.velocity[sig.used])
+    v99, v50 = (float(np.percentile(speed, 99)), float(np.median(speed))) if omega_range is None else (0.0, 0.0)
+    return omega_grid_from(travel, v50, v99, dt, k, omega_range)
+
+
+def omega_grid_from(travel: float, v50: float, v99: float, dt: float, k: float, omega_range=None) -> np.ndarray:
+    """The grid of :func:`omega_grid` from its statistics: the travel of the used rows and the
+    median and 99th percentile of their speed (streamed: servo_cli.identify.nonlinear)."""
+    if not travel > 0:
+        return np.empty(0)
     step = 2 * math.pi / travel / 4
     if omega_range is not None:
         lo, hi = map(float, omega_range)
     else:
-        speed = np.abs(sig.velocity[sig.used])
-        v99, v50 = float(np.percentile(speed, 99)), float(np.median(speed))
         lo = 4 * math.pi / travel
         hi = min(math.pi / max(v99 * dt, 1e-12), FILTER_LIMIT / max(k * v50, 1e-12))
     if hi <= lo:

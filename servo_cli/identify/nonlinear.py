@@ -1,0 +1,367 @@
+"""The nonlinear models (``--friction stribeck``: ``xs``; ``--ripple``: ``omega``) in a bounded
+number of passes over the log, memory flat in its length (docs/identify.md, "Memory and speed").
+
+For fixed ``xs`` and ``omega`` the model is linear (variable projection); the passes, each a
+read of the log through the identification's reader (:func:`servo_cli.identify.identify._read`:
+the replay pipeline, :class:`~servo_cli.identify.filters.SignalFilters`), hold block sums only:
+
+1. the linear model without the nonlinear columns (``coulomb`` for ``stribeck``), and the
+   statistics that set the grids: the travel of the used rows and a histogram of their speed
+   (log-spaced, ``SPEED_BINS_PER_DECADE`` bins a decade: the median and the 99th percentile
+   to 0.23 %). The first ``KEEP_LIMIT`` rows from the first used one (the *head*) are kept;
+   on them the in-memory search of before runs (a 25-point log-spaced scan of ``xs`` over
+   ``[2 min_speed, max |v|]`` and golden section; the ``omega`` scan of
+   :mod:`.ripple` over the whole-log grid and golden section; with both ``xs``, ``omega``,
+   ``xs``): the coarse estimate ``(xs_h, omega_h)``.
+2. A local grid on the whole log around it: ``LOCAL_XS`` values of ``log xs`` over
+   +-``LOCAL_WIDTH`` coarse steps (of the 25-point scan), ``LOCAL_OMEGA`` values of ``omega``
+   over +-``LOCAL_WIDTH`` steps of the ripple grid (``pi / (2 travel)``). The columns of every
+   grid value are filtered side by side in C++ (``_core.NonlinearScan``, chain states carried
+   across chunks) and only the sums of the refits are held: ``X0^T S_i``, ``S_i^T S_i``,
+   ``S_i^T y``, the same for the ripple pairs ``R_j``, and ``S_i^T R_j`` (a joint 2-D grid
+   with both). The residual sum of squares on the grid, its minimum refined by a parabola
+   through its neighbours along each axis: ``(xs_2, omega_2)``.
+3. The final fit from ``(xs_2, omega_2)``: the model's columns ``X`` there (the
+   identification's filters) and the Jacobian columns of the prediction, ``J``:
+   ``theta_exc dS/dxs`` and ``theta_c dR_sin/domega + theta_s dR_cos/domega`` (analytic
+   derivatives of the columns' interval means, ``NonlinearScan(derivatives=True)``; ``theta``
+   of step 2), in per-block sums (:class:`~servo_cli.identify.regression.BlockSums`). Their
+   least squares is a Gauss-Newton step: ``theta`` and the step ``delta`` of ``(xs, omega)``;
+   the result is ``(xs_2, omega_2) + delta`` with that ``theta``, the covariance the block
+   sandwich of ``[X, J]`` (the in-memory fit's, tests/identify/nonlinear_reference.py, from block sums). When ``delta``
+   exceeds ``GN_TOLERANCE`` of its standard error, one more pass (4) repeats step 3 from
+   ``(xs_2, omega_2) + delta``. (The steps shrink by a factor 10-30 a pass on the simulated
+   logs: the result is within 1e-3 standard errors of the minimum.)
+
+The columns' per-sample intervals: ``Rows.intervals`` when the filters give them (irregularly
+sampled logs, filtered per interval), else the fixed sample time.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from servo_cli import _core
+from servo_cli.common.errors import ServoCliError
+from servo_cli.identify import ripple as ripple_mod
+from servo_cli.identify.filters import WARMUP_K, Rows
+from servo_cli.identify.identify import (KEEP_LIMIT, IdentifyOptions, _fit_stribeck, _read, _Reader, _Signals,
+                                         _sums_from_signals)
+from servo_cli.identify.models import FrictionModel
+from servo_cli.identify.regression import BlockSums, Fit, _estimate, condition_number
+
+#: Points of the coarse log-spaced xs scan on the head (as the in-memory search).
+STRIBECK_GRID = 25
+#: Points of the local grids on the whole log (pass 2).
+LOCAL_XS = 9
+LOCAL_OMEGA = 17
+#: Half-width of the local grids, in steps of the coarse grids.
+LOCAL_WIDTH = 2.0
+#: A Gauss-Newton step below this share of the standard error ends the refinement.
+GN_TOLERANCE = 0.01
+#: Passes of step 3 at most (the second only when the first's step is not negligible).
+MAX_FINAL_PASSES = 2
+#: The speed histogram (pass 1): log10 bins.
+SPEED_BINS_PER_DECADE = 1000
+SPEED_DECADES = (-9, 3)
+
+
+class _SpeedHistogram:
+    """Travel and speed percentiles of the used rows, streamed."""
+
+    def __init__(self) -> None:
+        self.lo, self.hi = SPEED_DECADES
+        self.counts = np.zeros((self.hi - self.lo) * SPEED_BINS_PER_DECADE + 2, np.int64)
+        self.x_min, self.x_max = math.inf, -math.inf
+
+    def add(self, rows: Rows) -> None:
+        m = rows.used
+        if not m.any():
+            return
+        x = rows.position[m]
+        self.x_min = min(self.x_min, float(np.min(x)))
+        self.x_max = max(self.x_max, float(np.max(x)))
+        s = np.abs(rows.velocity[m])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            idx = np.floor((np.log10(s) - self.lo) * SPEED_BINS_PER_DECADE) + 1
+        idx = np.clip(np.nan_to_num(idx, nan=0.0, neginf=0.0, posinf=len(self.counts) - 1), 0, len(self.counts) - 1)
+        self.counts += np.bincount(idx.astype(np.int64), minlength=len(self.counts))
+
+    @property
+    def travel(self) -> float:
+        return self.x_max - self.x_min if self.x_max >= self.x_min else 0.0
+
+    def percentile(self, q: float) -> float:
+        """``np.percentile``'s (linear) q-th percentile, to a bin (geometric within it)."""
+        n = int(self.counts.sum())
+        if n == 0:
+            return 0.0
+        rank = (n - 1) * q / 100.0
+        c = np.cumsum(self.counts)
+        i = int(np.searchsorted(c, rank, side="right"))
+        i = min(i, len(c) - 1)
+        below = int(c[i - 1]) if i > 0 else 0
+        frac = min(max((rank - below + 0.5) / max(int(self.counts[i]), 1), 0.0), 1.0)
+        if i == 0:
+            return 0.0
+        lower = 10.0 ** (self.lo + (i - 1) / SPEED_BINS_PER_DECADE)
+        return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)
+
+
+class _PassReader(_Reader):
+    """The identification's reader with a consumer of every :class:`Rows` (after its sums)."""
+
+    def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool,
+                 consumer: Callable[["_PassReader", Rows], None]) -> None:
+        super().__init__(model, options, keep, required)
+        self.consumer = consumer
+
+    def _feed(self, rows: Rows | None) -> None:
+        super()._feed(rows)
+        if rows is not None and len(rows.time):
+            self.consumer(self, rows)
+
+
+def row_intervals(rows: Rows) -> np.ndarray | None:
+    """The interval ending at each row [s] when the filters discretise per interval
+    (``Rows.intervals``), else ``None`` (the fixed sample time)."""
+    return getattr(rows, "intervals", None)
+
+
+def _base_design(model: FrictionModel, rows: Rows) -> np.ndarray:
+    base = [rows.acc] + ([rows.vel] if model.has_velocity_column else [])
+    return np.column_stack(base + [rows.columns])
+
+
+class _Head:
+    """The first ``KEEP_LIMIT`` rows from the first chunk with a used row (the coarse search's
+    data); a head that starts inside a segment restarts there, its first ``8 k`` unused."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit, self.rows, self.kept = limit, [], 0
+        self.warmup = None
+
+    def add(self, rd: _Reader, rows: Rows) -> None:
+        if self.kept >= self.limit or (not self.rows and not rows.used.any()):
+            return
+        rows = rows.head(self.limit - self.kept)
+        if not self.rows and not rows.restart:
+            used = rows.used.copy()
+            used[:int(np.ceil(WARMUP_K * rd.k / rd.dt))] = False
+            rows = Rows(rows.time, rows.position, rows.velocity, rows.acc, rows.vel, rows.uf, rows.columns, used, True)
+        self.rows.append(rows)
+        self.kept += len(rows.time)
+
+
+def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None] | None = None):
+    """Fits the nonlinear model of ``options`` from the log ``path`` in passes (module notes).
+
+    Returns ``(reader, replayed, model, fit, cov, nonlinear_var, info)``: the first pass's
+    reader (its ``rows``: the residual-periodicity check's head, or every row with
+    ``options.keep_signals``) and replay result, the model with ``xs``/``omega`` fitted, the
+    fit (exact at them), the covariance of ``theta`` and the variances of the nonlinear
+    parameters (the Jacobian sandwich), and ``info`` (passes, grids, the last step)."""
+    start_kind = "coulomb" if options.friction == "stribeck" else options.friction
+    base = FrictionModel(start_kind)
+    stribeck, ripple = options.friction == "stribeck", options.ripple
+    total = 4.0
+
+    def progress(i: int):
+        if on_progress is None:
+            return None
+        return lambda f: on_progress(min((i + f) / total, 1.0))
+
+    # Pass 1: the linear base model, the grids' statistics, the head.
+    stats, head = _SpeedHistogram(), _Head(KEEP_LIMIT)
+
+    def first(rd: _Reader, rows: Rows) -> None:
+        stats.add(rows)
+        head.add(rd, rows)
+
+    rd = _PassReader(base, options, keep=True, required=options.keep_signals, consumer=first)
+    rd, replayed = _read(path, base, options, keep=True, on_progress=progress(0), reader=rd)
+    from servo_cli.identify.identify import _check_log
+
+    _check_log(path, rd, options)
+    k, dt, block = rd.k, rd.dt, rd.block
+    info: dict = {"passes": 1}
+
+    # The coarse search on the head (in memory, as before on the whole log).
+    hsig = _Signals.concat(head.rows)
+    head.rows = []
+    if int(hsig.used.sum()) < 10 * (len(base.column_names()) + 3):
+        raise ServoCliError(f"{path}: too few usable samples at the start of the log to search the nonlinear "
+                            f"parameters ({int(hsig.used.sum())} in the first {len(hsig.time)} rows)")
+    speeds = (options.min_speed, rd.max_speed)
+    xs_lo, xs_hi = math.log(2 * speeds[0]), math.log(max(speeds[1], 4 * speeds[0]))
+    xs_step = (xs_hi - xs_lo) / (STRIBECK_GRID - 1)
+    travel = stats.travel
+    v50, v99 = stats.percentile(50), stats.percentile(99)
+    grid = ripple_mod.omega_grid_from(travel, v50, v99, dt, k, options.ripple_omega_range) if ripple else None
+    if ripple and len(grid) < 2:
+        raise ServoCliError("--ripple: the motion covers too little travel to find a spatial frequency")
+    model = base
+    if stribeck:
+        model = _fit_stribeck(FrictionModel("stribeck", 0.1), hsig, k, dt, block, speeds)
+    if ripple:
+        scan = ripple_mod._Scan(model, hsig, k, dt, block, _sums_from_signals)
+        model = FrictionModel(model.kind, model.stribeck_velocity, ripple_mod._search(scan, grid))
+        del scan
+        if stribeck:
+            model = _fit_stribeck(model, hsig, k, dt, block, speeds)
+    del hsig
+    info["head"] = {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
+    info["grid_statistics"] = {"travel": travel, "v50": v50, "v99": v99}
+
+    # Pass 2: the local grids on the whole log.
+    xs_grid = (np.exp(math.log(model.stribeck_velocity) + np.linspace(-LOCAL_WIDTH, LOCAL_WIDTH, LOCAL_XS) * xs_step)
+               if stribeck else np.empty(0))
+    om_step = 2 * math.pi / travel / 4 if ripple else 0.0
+    om_grid = (model.ripple_omega + np.linspace(-LOCAL_WIDTH, LOCAL_WIDTH, LOCAL_OMEGA) * om_step
+               if ripple else np.empty(0))
+    if ripple:
+        om_grid = om_grid[om_grid > 0]
+    p0 = len(base.column_names())
+    scan2 = _core.NonlinearScan(k, dt, p0, list(xs_grid), float(om_grid[0]) if ripple else 0.0,
+                                float(om_grid[1] - om_grid[0]) if len(om_grid) > 1 else 0.0, len(om_grid))
+
+    def second(rd2: _Reader, rows: Rows) -> None:
+        scan2.push(rows.position, rows.velocity, bool(rows.restart), np.asarray(rows.used, np.uint8),
+                   _base_design(base, rows), rows.uf, row_intervals(rows), False)
+
+    rd2, _ = _read(path, base, options, keep=False, on_progress=progress(1),
+                   reader=_PassReader(base, options, keep=False, required=False, consumer=second))
+    info["passes"] = 2
+    A0, b0, yty = rd2.sums.totals()
+    rss, sols = _grid_rss(A0, b0, yty, scan2.sums(), len(xs_grid), len(om_grid))
+    i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    xs2 = math.exp(_parabola(np.log(xs_grid), rss[:, j], i)) if stribeck else None
+    om2 = _parabola(om_grid, rss[i, :], j) if ripple else None
+    names = base.column_names() + (["stribeck_excess"] if stribeck else []) + (
+        ["ripple_cos", "ripple_sin"] if ripple else [])
+    model = FrictionModel(options.friction, xs2, om2)
+    theta = sols[i, j][[names.index(n) for n in model.column_names()]]
+    info["grid"] = {"stribeck_velocity": [float(xs_grid[0]), float(xs_grid[-1])] if stribeck else None,
+                    "ripple_omega": [float(om_grid[0]), float(om_grid[-1])] if ripple else None,
+                    "at_edge": bool((stribeck and i in (0, len(xs_grid) - 1)) or (ripple and j in (0, len(om_grid) - 1)))}
+
+    # Pass 3 (and 4): the sums at the refined point with the Jacobian, a Gauss-Newton step.
+    for final in range(MAX_FINAL_PASSES):
+        fit_, cov, nl_var, step, theta = _final_pass(path, options, model, theta, progress(2 + final))
+        info["passes"] += 1
+        info["step"] = dict(step)
+        model = FrictionModel(model.kind,
+                              model.stribeck_velocity + step.get("stribeck_velocity", 0.0) if stribeck else None,
+                              model.ripple_omega + step.get("ripple_omega", 0.0) if ripple else None)
+        if all(abs(step[n]) <= GN_TOLERANCE * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0):
+            break
+    if on_progress is not None:
+        on_progress(1.0)
+    return rd, replayed, model, fit_, cov, nl_var, info
+
+
+def _parabola(grid: np.ndarray, values: np.ndarray, i: int) -> float:
+    """The minimum of the parabola through the grid's point ``i`` and its neighbours (within
+    half a step of it; the point itself at an edge)."""
+    if not 0 < i < len(grid) - 1:
+        return float(grid[i])
+    f0, f1, f2 = values[i - 1], values[i], values[i + 1]
+    den = f0 - 2 * f1 + f2
+    if not den > 0:
+        return float(grid[i])
+    off = min(max(0.5 * (f0 - f2) / den, -0.5), 0.5)
+    h = 0.5 * (grid[i + 1] - grid[i - 1])
+    return float(grid[i] + off * h)
+
+
+def _grid_rss(A0, b0, yty, sums: dict, ns: int, no: int) -> tuple[np.ndarray, np.ndarray]:
+    """RSS (ns', no') and solutions (ns', no', P) of the refits of ``[X0, S_i, R_j]`` on the
+    grid (ns' = max(ns, 1), no' = max(no, 1); without S or R, no such column), columns in the
+    order X0, S, (R sin, R cos), the least squares of ``_estimate`` (scaled, minimum norm)."""
+    p = len(b0)
+    P = p + (1 if ns else 0) + (2 if no else 0)
+    I, J = max(ns, 1), max(no, 1)
+    A = np.zeros((I, J, P, P))
+    b = np.zeros((I, J, P))
+    A[:, :, :p, :p] = A0
+    b[:, :, :p] = b0
+    col = p
+    if ns:
+        XS = sums["xs"]
+        A[:, :, :p, col] = XS[:, None, :]
+        A[:, :, col, :p] = XS[:, None, :]
+        A[:, :, col, col] = sums["ss"][:, None]
+        b[:, :, col] = sums["sy"][:, None]
+        cs, col = col, col + 1
+    if no:
+        XR = sums["xr"]  # (no, p, 2)
+        A[:, :, :p, col:col + 2] = XR[None]
+        A[:, :, col:col + 2, :p] = np.swapaxes(XR, 1, 2)[None]
+        rr = sums["rr"]
+        RR = np.stack([rr[:, [0, 1]], rr[:, [1, 2]]], axis=1)
+        A[:, :, col:col + 2, col:col + 2] = RR[None]
+        b[:, :, col:col + 2] = sums["ry"][None]
+        if ns:
+            A[:, :, cs, col:col + 2] = sums["sr"]
+            A[:, :, col:col + 2, cs] = sums["sr"]
+    scale = np.sqrt(np.einsum("...ii->...i", A))
+    scale[scale == 0] = 1.0
+    An = A / (scale[..., :, None] * scale[..., None, :])
+    pinv = np.linalg.pinv(An, rcond=1e-12, hermitian=True)
+    sol = np.einsum("...ij,...j->...i", pinv, b / scale) / scale
+    rss = yty - 2 * np.einsum("...i,...i->...", sol, b) + np.einsum("...i,...ij,...j->...", sol, A, sol)
+    return rss, sol
+
+
+def _final_pass(path: str, options: IdentifyOptions, model: FrictionModel, theta: np.ndarray, on_progress):
+    """One pass at ``model``: the block sums of ``[X, J]`` (J: the Jacobian columns of the
+    prediction ``X theta`` in xs and omega); returns the fit of X (exact at the model), the
+    covariance of theta, the nonlinear parameters' variances, the Gauss-Newton step and the
+    Gauss-Newton theta."""
+    names = model.column_names()
+    idx = {n: i for i, n in enumerate(names)}
+    stribeck, ripple = model.kind == "stribeck", model.ripple_omega is not None
+    nl = (["stribeck_velocity"] if stribeck else []) + (["ripple_omega"] if ripple else [])
+    q = (1 if stribeck else 0) + (2 if ripple else 0)
+    T = np.zeros((q, len(nl)))  # J = D T: D the derivative columns (dS/dxs, dR_sin/domega, dR_cos/domega)
+    c = 0
+    if stribeck:
+        T[0, 0] = theta[idx["stribeck_excess"]]
+        c = 1
+    if ripple:
+        T[c, len(nl) - 1] = theta[idx["ripple_cos"]]  # the sin column's coefficient
+        T[c + 1, len(nl) - 1] = theta[idx["ripple_sin"]]
+    state: dict = {}
+    p = len(names)
+    sums = BlockSums(p + len(nl))
+
+    def consume(rd: _Reader, rows: Rows) -> None:
+        if "scan" not in state:
+            state["scan"] = _core.NonlinearScan(rd.k, rd.dt, 0, [model.stribeck_velocity] if stribeck else [],
+                                                float(model.ripple_omega) if ripple else 0.0, 0.0,
+                                                1 if ripple else 0, True)
+        D = state["scan"].push(rows.position, rows.velocity, bool(rows.restart), None, None, None,
+                               row_intervals(rows), True)
+        J = D @ T
+        base = [rows.acc] + ([rows.vel] if model.has_velocity_column else [])
+        sums.add_rows(rows.time, rd.block, base + [rows.columns, J], rows.uf, rows.used)
+
+    _read(path, model, options, keep=False, on_progress=on_progress,
+          reader=_PassReader(model, options, keep=False, required=False, consumer=consume))
+    A, b, yty = sums.totals()
+    AX = A[:p, :p]
+    cond = condition_number(AX)
+    # The Gauss-Newton solution of [X, J]: theta at the stepped point and the step (exact to
+    # second order in the step); its residual, the sandwich's.
+    z, Ainv = _estimate(A, b)
+    rss = float(yty - 2 * z @ b + z @ A @ z)
+    G = sums.blocks
+    factor = G / (G - 1) if G > 1 else math.inf
+    cov_full = factor * (Ainv @ sums.meat(z) @ Ainv)
+    fit_ = Fit(theta=z[:p], cov=cov_full[:p, :p], rss=rss, yty=yty, samples=sums.samples, blocks=G, condition=cond,
+               rank_deficient=not np.isfinite(cond) or cond > 1e8)
+    nl_var = {n: float(cov_full[p + i, p + i]) for i, n in enumerate(nl)}
+    step = {n: float(z[p + i]) for i, n in enumerate(nl)}
+    return fit_, cov_full[:p, :p], nl_var, step, z[:p]
