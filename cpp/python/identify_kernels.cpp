@@ -155,8 +155,8 @@ class IdentificationChains {
 class NonlinearScanner {
  public:
   NonlinearScanner(double k, double dt, int p, std::vector<double> xs, double omega0, double step, std::size_t count,
-                   bool derivatives)
-      : scan_(k, dt, p, std::move(xs), omega0, step, count, derivatives) {}
+                   bool derivatives, bool cross_centre, bool second)
+      : scan_(k, dt, p, std::move(xs), omega0, step, count, derivatives, cross_centre, second) {}
 
   py::object push(const Array& x, const Array& v, bool restart, py::object used, py::object X0, py::object y,
                   py::object intervals, bool columns) {
@@ -233,16 +233,18 @@ class NonlinearScanner {
 void bind_identify_kernels(py::module_& m) {
   py::class_<NonlinearScanner>(m, "NonlinearScan", R"pbdoc(Streaming scan of the nonlinear identification columns (nonlinear_scan.hpp).
 
-NonlinearScan(k, dt, p, xs, omega0, step, count, derivatives=False): columns
+NonlinearScan(k, dt, p, xs, omega0, step, count, derivatives=False, cross_centre=False, second=False): columns
 S_i = H[mean exp(-(v/xs_i)^2) sign(v)] for each xs_i, then R_j = H[mean (sin, cos)(omega_j x)]
-for omega_j = omega0 + j step, j < count (derivatives: d S/d xs, d R/d omega instead).
+for omega_j = omega0 + j step, j < count (derivatives: d S/d xs, d R/d omega instead; with second,
+followed by d2 S/d xs2, d2 R/d omega2). Sums only without derivatives.
 push(x, v, restart, used=None, X0=None, y=None, intervals=None, columns=False) per chunk of one
 segment (restart: the chunk starts a segment; intervals: the interval ending at each sample [s],
 None = dt), accumulating the totals with the base columns X0 (N, p) and y over the used rows,
 returning the columns (N, len(xs) + 2 count) when asked. sums(): dict xs (ns, p), ss, sy (ns),
-xr (no, p, 2), rr (no, 3: ss, sc, cc), ry (no, 2), sr (ns, no, 2).)pbdoc")
+xr (no, p, 2), rr (no, 3: ss, sc, cc), ry (no, 2), sr (ns, no, 2) (cross_centre: only where i = ns // 2
+or j = count // 2, the rest 0).)pbdoc")
       .def(py::init([](double k, double dt, int p, std::vector<double> xs, double omega0, double step,
-                       py::ssize_t count, bool derivatives) {
+                       py::ssize_t count, bool derivatives, bool cross_centre, bool second) {
              servo_uio::DoublePoleChain<double>::Params fp{k, dt, servo_uio::DoublePoleChain<double>::Hold::zero};
              const servo_uio::Status st = servo_uio::DoublePoleChain<double>::validate(fp);
              if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
@@ -251,10 +253,12 @@ xr (no, p, 2), rr (no, 3: ss, sc, cc), ry (no, 2), sr (ns, no, 2).)pbdoc")
              for (double v : xs)
                if (!(std::isfinite(v) && v > 0)) throw py::value_error("xs must be finite and > 0");
              if (!(std::isfinite(omega0) && std::isfinite(step))) throw py::value_error("omega0, step must be finite");
-             return NonlinearScanner(k, dt, p, std::move(xs), omega0, step, static_cast<std::size_t>(count), derivatives);
+             return NonlinearScanner(k, dt, p, std::move(xs), omega0, step, static_cast<std::size_t>(count), derivatives,
+                                     cross_centre, second);
            }),
            py::arg("k"), py::arg("dt"), py::arg("p"), py::arg("xs"), py::arg("omega0") = 0.0, py::arg("step") = 0.0,
-           py::arg("count") = 0, py::arg("derivatives") = false)
+           py::arg("count") = 0, py::arg("derivatives") = false, py::arg("cross_centre") = false,
+           py::arg("second") = false)
       .def("push", &NonlinearScanner::push, py::arg("x"), py::arg("v"), py::arg("restart"), py::arg("used") = py::none(),
            py::arg("X0") = py::none(), py::arg("y") = py::none(), py::arg("intervals") = py::none(),
            py::arg("columns") = false)

@@ -59,7 +59,10 @@ LOCAL_XS = 9
 LOCAL_OMEGA = 17
 #: Half-width of the local grids, in steps of the coarse grids.
 LOCAL_WIDTH = 2.0
-#: A Gauss-Newton step below this share of the standard error ends the refinement.
+#: A Newton step below this share of the standard error ends the refinement (the error left
+#: is of the order of the step squared over the basin's width: ~1e-3 of it); a Gauss-Newton
+#: step (when Newton's matrix is not positive definite), below GN_TOLERANCE (linear rate).
+NEWTON_TOLERANCE = 1.0
 GN_TOLERANCE = 0.01
 #: Passes of step 3 at most (the second only when the first's step is not negligible).
 MAX_FINAL_PASSES = 2
@@ -114,12 +117,13 @@ class _PassReader(_Reader):
     """The identification's reader with a consumer of every :class:`Rows` (after its sums)."""
 
     def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool,
-                 consumer: Callable[["_PassReader", Rows], None]) -> None:
+                 consumer: Callable[["_PassReader", Rows], None], own_sums: bool = True) -> None:
         super().__init__(model, options, keep, required)
-        self.consumer = consumer
+        self.consumer, self.own_sums = consumer, own_sums
 
     def _feed(self, rows: Rows | None) -> None:
-        super()._feed(rows)
+        if self.own_sums:
+            super()._feed(rows)
         if rows is not None and len(rows.time):
             self.consumer(self, rows)
 
@@ -224,8 +228,10 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     if ripple:
         om_grid = om_grid[om_grid > 0]
     p0 = len(base.column_names())
+    both = stribeck and ripple  # a cross through the head's point, not the whole 2-D grid
     scan2 = _core.NonlinearScan(k, dt, p0, list(xs_grid), float(om_grid[0]) if ripple else 0.0,
-                                float(om_grid[1] - om_grid[0]) if len(om_grid) > 1 else 0.0, len(om_grid))
+                                float(om_grid[1] - om_grid[0]) if len(om_grid) > 1 else 0.0, len(om_grid),
+                                False, both)
 
     def second(rd2: _Reader, rows: Rows) -> None:
         scan2.push(rows.position, rows.velocity, bool(rows.restart), np.asarray(rows.used, np.uint8),
@@ -235,27 +241,28 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
                    reader=_PassReader(base, options, keep=False, required=False, consumer=second))
     info["passes"] = 2
     A0, b0, yty = rd2.sums.totals()
-    rss, sols = _grid_rss(A0, b0, yty, scan2.sums(), len(xs_grid), len(om_grid))
-    i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
-    xs2 = math.exp(_parabola(np.log(xs_grid), rss[:, j], i)) if stribeck else None
-    om2 = _parabola(om_grid, rss[i, :], j) if ripple else None
-    names = base.column_names() + (["stribeck_excess"] if stribeck else []) + (
-        ["ripple_cos", "ripple_sin"] if ripple else [])
+    rss = _grid_rss(A0, b0, yty, scan2.sums(), len(xs_grid), len(om_grid))[0]
+    ic, jc = (len(xs_grid) // 2, len(om_grid) // 2) if both else (0, 0)
+    i = int(np.argmin(rss[:, jc]))
+    j = int(np.argmin(rss[ic, :]))
+    xs2 = math.exp(_parabola(np.log(xs_grid), rss[:, jc], i)) if stribeck else None
+    om2 = _parabola(om_grid, rss[ic, :], j) if ripple else None
     model = FrictionModel(options.friction, xs2, om2)
-    theta = sols[i, j][[names.index(n) for n in model.column_names()]]
     info["grid"] = {"stribeck_velocity": [float(xs_grid[0]), float(xs_grid[-1])] if stribeck else None,
                     "ripple_omega": [float(om_grid[0]), float(om_grid[-1])] if ripple else None,
                     "at_edge": bool((stribeck and i in (0, len(xs_grid) - 1)) or (ripple and j in (0, len(om_grid) - 1)))}
 
     # Pass 3 (and 4): the sums at the refined point with the Jacobian, a Gauss-Newton step.
     for final in range(MAX_FINAL_PASSES):
-        fit_, cov, nl_var, step, theta = _final_pass(path, options, model, theta, progress(2 + final))
+        fit_, cov, nl_var, step, newton = _final_pass(path, options, model, progress(2 + final))
         info["passes"] += 1
         info["step"] = dict(step)
+        info["newton"] = newton
         model = FrictionModel(model.kind,
                               model.stribeck_velocity + step.get("stribeck_velocity", 0.0) if stribeck else None,
                               model.ripple_omega + step.get("ripple_omega", 0.0) if ripple else None)
-        if all(abs(step[n]) <= GN_TOLERANCE * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0):
+        tol = NEWTON_TOLERANCE if newton else GN_TOLERANCE
+        if all(abs(step[n]) <= tol * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0):
             break
     if on_progress is not None:
         on_progress(1.0)
@@ -315,53 +322,81 @@ def _grid_rss(A0, b0, yty, sums: dict, ns: int, no: int) -> tuple[np.ndarray, np
     return rss, sol
 
 
-def _final_pass(path: str, options: IdentifyOptions, model: FrictionModel, theta: np.ndarray, on_progress):
-    """One pass at ``model``: the block sums of ``[X, J]`` (J: the Jacobian columns of the
-    prediction ``X theta`` in xs and omega); returns the fit of X (exact at the model), the
-    covariance of theta, the nonlinear parameters' variances, the Gauss-Newton step and the
-    Gauss-Newton theta."""
+def _final_pass(path: str, options: IdentifyOptions, model: FrictionModel, on_progress):
+    """One pass at ``model``: the block sums of ``[X, D, D2]`` (D: the derivative columns
+    dS/dxs, dR_sin/domega, dR_cos/domega; D2 the second derivatives). With ``theta`` of X alone
+    (exact at the model) the Jacobian of the prediction is ``J = D T(theta)``, whose sums are the
+    transformed ones (``W^T A W``, ``W^T b``, the meat ``W^T meat(W z) W``, ``W = diag(I, T)``).
+    The step is Newton's on ``||y - X(nu) theta||^2`` in ``(theta, nu)``: the Gauss-Newton
+    matrix of ``[X, J]`` less the residual's products with the second derivatives of the
+    prediction (``r^T D`` for theta and nu, ``r^T D2 T`` for nu twice), from the same sums;
+    Gauss-Newton when that is not positive definite. Returns the fit at the stepped point
+    (theta), the covariance of theta (the Gauss-Newton sandwich), the nonlinear parameters'
+    variances, the step and whether it was Newton's."""
     names = model.column_names()
     idx = {n: i for i, n in enumerate(names)}
     stribeck, ripple = model.kind == "stribeck", model.ripple_omega is not None
     nl = (["stribeck_velocity"] if stribeck else []) + (["ripple_omega"] if ripple else [])
     q = (1 if stribeck else 0) + (2 if ripple else 0)
-    T = np.zeros((q, len(nl)))  # J = D T: D the derivative columns (dS/dxs, dR_sin/domega, dR_cos/domega)
-    c = 0
-    if stribeck:
-        T[0, 0] = theta[idx["stribeck_excess"]]
-        c = 1
-    if ripple:
-        T[c, len(nl) - 1] = theta[idx["ripple_cos"]]  # the sin column's coefficient
-        T[c + 1, len(nl) - 1] = theta[idx["ripple_sin"]]
+    m = len(nl)
     state: dict = {}
     p = len(names)
-    sums = BlockSums(p + len(nl))
+    sums = BlockSums(p + 2 * q)
 
     def consume(rd: _Reader, rows: Rows) -> None:
         if "scan" not in state:
             state["scan"] = _core.NonlinearScan(rd.k, rd.dt, 0, [model.stribeck_velocity] if stribeck else [],
                                                 float(model.ripple_omega) if ripple else 0.0, 0.0,
-                                                1 if ripple else 0, True)
+                                                1 if ripple else 0, True, False, True)
         D = state["scan"].push(rows.position, rows.velocity, bool(rows.restart), None, None, None,
                                row_intervals(rows), True)
-        J = D @ T
         base = [rows.acc] + ([rows.vel] if model.has_velocity_column else [])
-        sums.add_rows(rows.time, rd.block, base + [rows.columns, J], rows.uf, rows.used)
+        sums.add_rows(rows.time, rd.block, base + [rows.columns, D], rows.uf, rows.used)
 
     _read(path, model, options, keep=False, on_progress=on_progress,
-          reader=_PassReader(model, options, keep=False, required=False, consumer=consume))
+          reader=_PassReader(model, options, keep=False, required=False, consumer=consume, own_sums=False))
     A, b, yty = sums.totals()
     AX = A[:p, :p]
     cond = condition_number(AX)
-    # The Gauss-Newton solution of [X, J]: theta at the stepped point and the step (exact to
-    # second order in the step); its residual, the sandwich's.
-    z, Ainv = _estimate(A, b)
-    rss = float(yty - 2 * z @ b + z @ A @ z)
+    theta = _estimate(AX, b[:p])[0]
+    # (coefficient, derivative column, nonlinear parameter) of the prediction's nonlinear terms
+    pairs = []
+    if stribeck:
+        pairs.append((idx["stribeck_excess"], 0, 0))
+    if ripple:
+        c = 1 if stribeck else 0
+        pairs += [(idx["ripple_cos"], c, m - 1), (idx["ripple_sin"], c + 1, m - 1)]  # sin column: cos coefficient
+    W = np.zeros((p + q, p + m))
+    W[:p, :p] = np.eye(p)
+    for k, col, l in pairs:
+        W[p + col, p + l] = theta[k]
+    P = slice(0, p + q)
+    Aj, bj = W.T @ A[P, P] @ W, W.T @ b[P]
+    r_d = b[p:p + q] - A[p:p + q, :p] @ theta  # r^T D
+    r_d2 = b[p + q:] - A[p + q:, :p] @ theta  # r^T D2
+    H = Aj.copy()
+    for k, col, l in pairs:
+        H[k, p + l] -= r_d[col]
+        H[p + l, k] -= r_d[col]
+        H[p + l, p + l] -= theta[k] * r_d2[col]
+    z0 = np.concatenate([theta, np.zeros(m)])
+    g = bj - Aj @ z0  # [X J]^T r
+    scale = np.sqrt(np.diag(Aj))
+    scale[scale == 0] = 1.0
+    Hn = H / np.outer(scale, scale)
+    newton = bool(np.all(np.isfinite(Hn))) and float(np.linalg.eigvalsh(Hn)[0]) > 1e-12 * float(np.max(np.abs(Hn)))
+    z_gn, Ainv = _estimate(Aj, bj)
+    z = z0 + np.linalg.solve(Hn, g / scale) / scale if newton else z_gn
+    # The sandwich and the residual: about the Gauss-Newton solution of [X, J] (its scores sum
+    # to zero, as the exact residual's at the minimum; Newton's linearised residual's do not).
+    rss = float(yty - 2 * z_gn @ bj + z_gn @ Aj @ z_gn)
     G = sums.blocks
     factor = G / (G - 1) if G > 1 else math.inf
-    cov_full = factor * (Ainv @ sums.meat(z) @ Ainv)
+    Wf = np.zeros((p + 2 * q, p + m))
+    Wf[:p + q] = W
+    cov_full = factor * (Ainv @ (Wf.T @ sums.meat(Wf @ z_gn) @ Wf) @ Ainv)
     fit_ = Fit(theta=z[:p], cov=cov_full[:p, :p], rss=rss, yty=yty, samples=sums.samples, blocks=G, condition=cond,
                rank_deficient=not np.isfinite(cond) or cond > 1e8)
     nl_var = {n: float(cov_full[p + i, p + i]) for i, n in enumerate(nl)}
     step = {n: float(z[p + i]) for i, n in enumerate(nl)}
-    return fit_, cov_full[:p, :p], nl_var, step, z[:p]
+    return fit_, cov_full[:p, :p], nl_var, step, newton

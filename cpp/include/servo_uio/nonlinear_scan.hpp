@@ -7,7 +7,7 @@
 ///   S_i = H[mean of exp(-(v/xs_i)^2) sign(v)],   R_j = H[mean of (sin, cos)(omega_j x)]
 ///
 /// (or, in derivative mode, d S/d xs and d R/d omega: the Jacobian columns of the nonlinear
-/// covariance), with the chains' states and the previous sample carried across calls, so a log
+/// covariance, and optionally the second derivatives, for a Newton step), with the chains' states and the previous sample carried across calls, so a log
 /// is scanned chunk by chunk in flat memory. Per used row it accumulates the totals the grid's
 /// refits need: X0^T S_i, S_i^T S_i, S_i^T y, X0^T R_j, R_j^T R_j, R_j^T y and S_i^T R_j.
 ///
@@ -34,14 +34,20 @@ class NonlinearScan {
  public:
   /// `p` base columns X0 (the accumulated cross sums); `xs` Stribeck velocities (> 0);
   /// `count` frequencies omega0 + j step; `derivatives`: columns are d/dxs, d/domega.
+  /// `cross_centre`: S_i^T R_j only where i or j is the grid's centre (ns/2, count/2), the
+  /// rest 0 (a cross through the centre instead of the whole 2-D grid).
+  /// `second` (derivative mode): the second derivatives d2S/dxs2, d2R/domega2 follow the
+  /// first ones (columns() doubles).
   NonlinearScan(double k, double dt, int p, std::vector<double> xs, double omega0, double step, std::size_t count,
-                bool derivatives)
+                bool derivatives, bool cross_centre = false, bool second = false)
       : k_(k), dt_(dt), p_(p), xs_(std::move(xs)), omega0_(omega0), step_(step), no_(count),
-        derivatives_(derivatives) {
+        derivatives_(derivatives), cross_centre_(cross_centre), second_(derivatives && second) {
     ns_ = xs_.size();
-    q_ = ns_ + 2 * no_;
+    q1_ = ns_ + 2 * no_;
+    q_ = q1_ * (second_ ? 2 : 1);
     discretise(dt_, fixed_);
-    state_.assign(2 * q_, 0.0);
+    y1_.assign(q_, 0.0);
+    y2_.assign(q_, 0.0);
     value_.assign(q_, 0.0);
     pre_r_.assign(no_, 0.0);
     pre_i_.assign(no_, 0.0);
@@ -50,7 +56,11 @@ class NonlinearScan {
     inv_xs_.resize(ns_);
     for (std::size_t i = 0; i < ns_; ++i) inv_xs_[i] = 1.0 / xs_[i];
     omega_.resize(no_);
-    for (std::size_t j = 0; j < no_; ++j) omega_[j] = omega0_ + static_cast<double>(j) * step_;
+    inv_omega_.resize(no_);
+    for (std::size_t j = 0; j < no_; ++j) {
+      omega_[j] = omega0_ + static_cast<double>(j) * step_;
+      inv_omega_[j] = omega_[j] != 0 ? 1.0 / omega_[j] : 0.0;
+    }
     const std::size_t pp = static_cast<std::size_t>(p_);
     xs_sums_.assign(ns_ * pp, 0.0);
     ss_.assign(ns_, 0.0);
@@ -90,22 +100,23 @@ class NonlinearScan {
       }
       means(pv_, v[r], px_, x[r], start);
       // the chains (zero hold): at rest at the first mean of a segment
+      double* y1 = y1_.data();
+      double* y2 = y2_.data();
+      const double* val = value_.data();
+      if (start)
+        for (std::size_t c = 0; c < q_; ++c) y1[c] = y2[c] = val[c];
+      const double f00 = d->f00, f01 = d->f01, f10 = d->f10, f11 = d->f11, g0 = d->g0, g1 = d->g1;
       for (std::size_t c = 0; c < q_; ++c) {
-        double* s = &state_[2 * c];
-        const double m = value_[c];
-        if (start) {
-          s[0] = s[1] = m;
-        }
-        const double a = d->f00 * s[0] + d->f01 * s[1] + d->g0 * m;
-        const double b = d->f10 * s[0] + d->f11 * s[1] + d->g1 * m;
-        s[0] = a;
-        s[1] = b;
+        const double a = f00 * y1[c] + f01 * y2[c] + g0 * val[c];
+        const double b = f10 * y1[c] + f11 * y2[c] + g1 * val[c];
+        y1[c] = a;
+        y2[c] = b;
       }
       pv_ = v[r];
       px_ = x[r];
       if (out != nullptr)
-        for (std::size_t c = 0; c < q_; ++c) out[r * q_ + c] = state_[2 * c + 1];
-      if (used != nullptr && used[r] && X0 != nullptr && y != nullptr) accumulate(X0 + r * static_cast<std::size_t>(p_), y[r]);
+        for (std::size_t c = 0; c < q_; ++c) out[r * q_ + c] = y2[c];
+      if (!derivatives_ && used != nullptr && used[r] && X0 != nullptr && y != nullptr) accumulate(X0 + r * static_cast<std::size_t>(p_), y[r]);
     }
   }
 
@@ -155,36 +166,49 @@ class NonlinearScan {
           sn[j] = sign(vn[j]);
         }
         for (std::size_t i = 0; i < ns_; ++i) {
-          double g[3];
+          double g[3], g2[3];
           for (int j = 0; j < 3; ++j) {
             const double t = vn[j] * inv_xs_[i];
             const double t2 = t * t;
             if (t2 > 800.0) {
-              g[j] = 0.0;  // exp underflows to 0 (and its derivative's factor stays finite)
+              g[j] = g2[j] = 0.0;  // exp underflows to 0 (and the derivatives' factors stay finite)
               continue;
             }
             // exp(-(v/xs)^2) sign(v) exactly as the model's column (v / xs, not v * (1/xs))
             const double u = vn[j] / xs_[i];
             const double e = std::exp(-(u * u)) * sn[j];
             g[j] = derivatives_ ? e * 2.0 * u * u / xs_[i] : e;
+            // d2/dxs2 exp(-(v/xs)^2) = exp(-(v/xs)^2) u^2 (4 u^2 - 6) / xs^2
+            g2[j] = second_ ? e * u * u * (4.0 * u * u - 6.0) / (xs_[i] * xs_[i]) : 0.0;
           }
           const double value = width * (w[0] * g[0] + w[1] * g[1] + w[2] * g[2]) / 2.0;
           value_[i] = part == 0 ? value : value_[i] + value;
+          if (second_) {
+            const double v2 = width * (w[0] * g2[0] + w[1] * g2[1] + w[2] * g2[2]) / 2.0;
+            value_[q1_ + i] = part == 0 ? v2 : value_[q1_ + i] + v2;
+          }
         }
       }
     }
     if (no_ == 0) return;
     if (derivatives_) {  // d/domega (sin, cos)(omega x) = (x cos, -x sin), Gauss-Legendre
       for (std::size_t j = 0; j < no_; ++j) {
-        double ds = 0.0, dc = 0.0;
+        double ds = 0.0, dc = 0.0, ds2 = 0.0, dc2 = 0.0;
         for (int l = 0; l < 3; ++l) {
           const double xn = x0 + dx * c[l];
           const double ph = omega_[j] * xn;
-          ds += w[l] * xn * std::cos(ph);
-          dc += w[l] * (-xn * std::sin(ph));
+          const double cs = std::cos(ph), sn = std::sin(ph);
+          ds += w[l] * xn * cs;
+          dc += w[l] * (-xn * sn);
+          ds2 += w[l] * (-xn * xn * sn);  // d2/domega2 (sin, cos)(omega x) = -x^2 (sin, cos)
+          dc2 += w[l] * (-xn * xn * cs);
         }
         value_[ns_ + 2 * j] = ds / 2.0;
         value_[ns_ + 2 * j + 1] = dc / 2.0;
+        if (second_) {
+          value_[q1_ + ns_ + 2 * j] = ds2 / 2.0;
+          value_[q1_ + ns_ + 2 * j + 1] = dc2 / 2.0;
+        }
       }
       return;
     }
@@ -207,7 +231,7 @@ class NonlinearScan {
         mr = er_[j] + ei_[j] * h;
         mi = ei_[j] - er_[j] * h;
       } else {  // (e^{i p1} - e^{i p0}) / (i omega dx)
-        const double inv = inv_dx / omega_[j];
+        const double inv = inv_dx * inv_omega_[j];
         mr = (ei_[j] - pre_i_[j]) * inv;
         mi = (pre_r_[j] - er_[j]) * inv;
       }
@@ -220,33 +244,48 @@ class NonlinearScan {
 
   void accumulate(const double* xrow, double yv) {
     const std::size_t pp = static_cast<std::size_t>(p_);
+    const double* col = y2_.data();  // the filtered columns: S_i at i, R_j at ns + 2j (sin), + 1 (cos)
     for (std::size_t i = 0; i < ns_; ++i) {
-      const double s = state_[2 * i + 1];
+      const double s = col[i];
       double* a = &xs_sums_[i * pp];
       for (std::size_t q = 0; q < pp; ++q) a[q] += xrow[q] * s;
       ss_[i] += s * s;
       sy_[i] += s * yv;
     }
-    for (std::size_t j = 0; j < no_; ++j) {
-      const double s = state_[2 * (ns_ + 2 * j) + 1], c = state_[2 * (ns_ + 2 * j + 1) + 1];
-      double* a = &xr_[j * pp * 2];
-      for (std::size_t q = 0; q < pp; ++q) {
-        a[2 * q] += xrow[q] * s;
-        a[2 * q + 1] += xrow[q] * c;
+    const double* rc = col + ns_;
+    for (std::size_t q = 0; q < pp; ++q) {
+      const double xq = xrow[q];
+      for (std::size_t j = 0; j < no_; ++j) {
+        xr_[(j * pp + q) * 2] += xq * rc[2 * j];
+        xr_[(j * pp + q) * 2 + 1] += xq * rc[2 * j + 1];
       }
+    }
+    for (std::size_t j = 0; j < no_; ++j) {
+      const double s = rc[2 * j], c = rc[2 * j + 1];
       rr_[3 * j] += s * s;
       rr_[3 * j + 1] += s * c;
       rr_[3 * j + 2] += c * c;
       ry_[2 * j] += s * yv;
       ry_[2 * j + 1] += c * yv;
     }
-    for (std::size_t i = 0; i < ns_; ++i) {
-      const double si = state_[2 * i + 1];
-      double* a = &sr_[i * no_ * 2];
-      for (std::size_t j = 0; j < no_; ++j) {
-        a[2 * j] += si * state_[2 * (ns_ + 2 * j) + 1];
-        a[2 * j + 1] += si * state_[2 * (ns_ + 2 * j + 1) + 1];
+    if (ns_ == 0 || no_ == 0) return;
+    if (cross_centre_) {
+      const std::size_t ic = ns_ / 2, jc = no_ / 2;
+      for (std::size_t i = 0; i < ns_; ++i) {
+        sr_[(i * no_ + jc) * 2] += col[i] * rc[2 * jc];
+        sr_[(i * no_ + jc) * 2 + 1] += col[i] * rc[2 * jc + 1];
       }
+      for (std::size_t j = 0; j < no_; ++j) {
+        if (j == jc) continue;
+        sr_[(ic * no_ + j) * 2] += col[ic] * rc[2 * j];
+        sr_[(ic * no_ + j) * 2 + 1] += col[ic] * rc[2 * j + 1];
+      }
+      return;
+    }
+    for (std::size_t i = 0; i < ns_; ++i) {
+      const double si = col[i];
+      double* a = &sr_[i * no_ * 2];
+      for (std::size_t j = 0; j < 2 * no_; ++j) a[j] += si * rc[j];
     }
   }
 
@@ -256,10 +295,13 @@ class NonlinearScan {
   double omega0_, step_;
   std::size_t ns_{0}, no_{0}, q_{0};
   bool derivatives_;
+  bool cross_centre_;
+  bool second_;
+  std::size_t q1_{0};
   Disc fixed_{};
   bool started_{false};
   double pv_{0}, px_{0};
-  std::vector<double> state_, value_, omega_, pre_r_, pre_i_, er_, ei_;
+  std::vector<double> y1_, y2_, value_, omega_, inv_omega_, pre_r_, pre_i_, er_, ei_;
   std::vector<double> xs_sums_, ss_, sy_, xr_, rr_, ry_, sr_;
 };
 
