@@ -8,6 +8,7 @@ set(SERVO_UIO_TESTS
   test_no_allocation
   test_sample_guard
   test_identification_filters
+  test_nonlinear_scan
   test_per_interval
   test_estimators_independent
   test_plant_independent)

@@ -18,20 +18,25 @@ the replay pipeline, :class:`~servo_cli.identify.filters.SignalFilters`), hold b
    over +-``LOCAL_WIDTH`` steps of the ripple grid (``pi / (2 travel)``). The columns of every
    grid value are filtered side by side in C++ (``_core.NonlinearScan``, chain states carried
    across chunks) and only the sums of the refits are held: ``X0^T S_i``, ``S_i^T S_i``,
-   ``S_i^T y``, the same for the ripple pairs ``R_j``, and ``S_i^T R_j`` (a joint 2-D grid
-   with both). The residual sum of squares on the grid, its minimum refined by a parabola
-   through its neighbours along each axis: ``(xs_2, omega_2)``.
-3. The final fit from ``(xs_2, omega_2)``: the model's columns ``X`` there (the
-   identification's filters) and the Jacobian columns of the prediction, ``J``:
-   ``theta_exc dS/dxs`` and ``theta_c dR_sin/domega + theta_s dR_cos/domega`` (analytic
-   derivatives of the columns' interval means, ``NonlinearScan(derivatives=True)``; ``theta``
-   of step 2), in per-block sums (:class:`~servo_cli.identify.regression.BlockSums`). Their
-   least squares is a Gauss-Newton step: ``theta`` and the step ``delta`` of ``(xs, omega)``;
-   the result is ``(xs_2, omega_2) + delta`` with that ``theta``, the covariance the block
-   sandwich of ``[X, J]`` (the in-memory fit's, tests/identify/nonlinear_reference.py, from block sums). When ``delta``
-   exceeds ``GN_TOLERANCE`` of its standard error, one more pass (4) repeats step 3 from
-   ``(xs_2, omega_2) + delta``. (The steps shrink by a factor 10-30 a pass on the simulated
-   logs: the result is within 1e-3 standard errors of the minimum.)
+   ``S_i^T y``, the same for the ripple pairs ``R_j``, and, with both, ``S_i^T R_j`` on the
+   cross through the head's point (``xs`` scanned at ``omega_h``, ``omega`` at ``xs_h``). The
+   residual sum of squares on the grid, its minimum along each line refined by a parabola
+   through its neighbours: ``(xs_2, omega_2)``.
+3. The final fit from ``(xs_2, omega_2)``: one pass with the model's columns ``X`` there (the
+   identification's filters) and the derivative columns of the nonlinear ones, first ``D``
+   (``dS/dxs``, ``dR/domega``) and second ``D2`` (analytic derivatives of the columns'
+   interval means, ``NonlinearScan(derivatives=True, second=True)``), in per-block sums
+   (:class:`~servo_cli.identify.regression.BlockSums`). With ``theta`` of X alone (exact at
+   the point), the Jacobian of the prediction is ``J = D T(theta)`` (``theta_exc dS/dxs``,
+   ``theta_c dR_sin/domega + theta_s dR_cos/domega``): its sums are the transformed ones.
+   The step of ``(theta, xs, omega)`` is Newton's (the Gauss-Newton matrix of ``[X, J]`` less
+   the residual's products with the second derivatives of the prediction, from the same
+   sums; Gauss-Newton if that is not positive definite); the result is the stepped point, the
+   covariance the block sandwich of ``[X, J]`` about its Gauss-Newton solution (the in-memory
+   fit's, tests/identify/nonlinear_reference.py, from block sums). When the step exceeds
+   ``NEWTON_TOLERANCE`` standard errors (``GN_TOLERANCE`` for a Gauss-Newton step), a 4th pass
+   repeats step 3 from the stepped point. Newton converges quadratically: on the simulated
+   logs a first step of 9 standard errors leaves 0.01, the next 1e-8.
 
 The columns' per-sample intervals: ``Rows.intervals`` when the filters give them (irregularly
 sampled logs, filtered per interval), else the fixed sample time.
