@@ -409,8 +409,10 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     if nonlinear:  # in passes over the log, flat in memory (servo_cli/identify/nonlinear.py)
         from servo_cli.identify import nonlinear as nonlinear_mod
 
-        rd, replayed, model, fit, cov, nl_var, _ = nonlinear_mod.fit(path, options, on_progress)
+        rd, replayed, model, fit, cov, nl_var, info = nonlinear_mod.fit(path, options, on_progress)
+        fit_warnings = info["warnings"]
     else:
+        fit_warnings = []
         model = FrictionModel(options.friction)
         rd, replayed = _read(path, model, options, keep=True, on_progress=on_progress, required=options.keep_signals)
         _check_log(path, rd, options)
@@ -421,7 +423,7 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     rd.rows = []  # held once, in sig
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
-    warnings = _warnings(model, fit, values, errors, t)
+    warnings = _warnings(model, fit, values, errors, t) + fit_warnings
     if not options.ripple and options.check_periodicity and sig is not None:
         # On the first KEEP_LIMIT rows (all rows are held only for --plot).
         warnings += [w for w in (ripple_mod.periodicity_warning(model, sig.head(KEEP_LIMIT), k, dt, block, fit,

@@ -170,8 +170,9 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     Returns ``(reader, replayed, model, fit, cov, nonlinear_var, info)``: the first pass's
     reader (its ``rows``: the residual-periodicity check's head, or every row with
     ``options.keep_signals``) and replay result, the model with ``xs``/``omega`` fitted, the
-    fit (exact at them), the covariance of ``theta`` and the variances of the nonlinear
-    parameters (the Jacobian sandwich), and ``info`` (passes, grids, the last step)."""
+    fit (theta at them, after the last Newton step), the covariance of ``theta`` and the
+    variances of the nonlinear parameters (the Jacobian sandwich), and ``info`` (passes, the
+    head's estimate, the grids, the last step, ``warnings``)."""
     start_kind = "coulomb" if options.friction == "stribeck" else options.friction
     base = FrictionModel(start_kind)
     stribeck, ripple = options.friction == "stribeck", options.ripple
@@ -253,9 +254,13 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     xs2 = math.exp(_parabola(np.log(xs_grid), rss[:, jc], i)) if stribeck else None
     om2 = _parabola(om_grid, rss[ic, :], j) if ripple else None
     model = FrictionModel(options.friction, xs2, om2)
+    edge = [name for name, on, at, size in (("stribeck_velocity", stribeck, i, len(xs_grid)),
+                                            ("ripple_omega", ripple, j, len(om_grid))) if on and at in (0, size - 1)]
     info["grid"] = {"stribeck_velocity": [float(xs_grid[0]), float(xs_grid[-1])] if stribeck else None,
-                    "ripple_omega": [float(om_grid[0]), float(om_grid[-1])] if ripple else None,
-                    "at_edge": bool((stribeck and i in (0, len(xs_grid) - 1)) or (ripple and j in (0, len(om_grid) - 1)))}
+                    "ripple_omega": [float(om_grid[0]), float(om_grid[-1])] if ripple else None, "at_edge": edge}
+    info["warnings"] = [f"{name}: the whole log's best value is at the edge of the local grid around the estimate "
+                        f"from the log's start (is the start representative?): the fit is the minimum nearest it"
+                        for name in edge]
 
     # Pass 3 (and 4): the sums at the refined point with the Jacobian, a Gauss-Newton step.
     for final in range(MAX_FINAL_PASSES):
