@@ -191,8 +191,43 @@ class NonlinearScan {
       }
     }
     if (no_ == 0) return;
-    if (derivatives_) {  // d/domega (sin, cos)(omega x) = (x cos, -x sin), Gauss-Legendre
+    if (derivatives_) {  // d/domega (sin, cos)(omega x) = (x cos, -x sin); d2: -x^2 (sin, cos)
       for (std::size_t j = 0; j < no_; ++j) {
+        const double om = omega_[j], io = inv_omega_[j];
+        const double e1r = std::cos(om * x1), e1i = std::sin(om * x1);
+        const double e0r = pre_r_[j], e0i = pre_i_[j];
+        pre_r_[j] = e1r;
+        pre_i_[j] = e1i;
+        if (!start && std::fabs(om * dx) >= 1e-3) {
+          // closed forms: mean of x e^{iwx} = [e^{iwx} (1/w^2 - i x/w)] / dx, of x^2 e^{iwx} =
+          // [e^{iwx} (2x/w^2 - i x^2/w + 2i/w^3)] / dx, between x0 and x1 (relative error
+          // ~ 1e-16 / |w dx|; Gauss-Legendre below 1e-3)
+          const double inv = 1.0 / dx;
+          auto f1 = [io](double xx, double er, double ei, double& re, double& im) {
+            const double ar = io * io, ai = -xx * io;  // (1/w^2 - i x/w)
+            re = er * ar - ei * ai;
+            im = er * ai + ei * ar;
+          };
+          auto f2 = [io](double xx, double er, double ei, double& re, double& im) {
+            const double ar = 2.0 * xx * io * io, ai = -xx * xx * io + 2.0 * io * io * io;
+            re = er * ar - ei * ai;
+            im = er * ai + ei * ar;
+          };
+          double a1r, a1i, a0r, a0i;
+          f1(x1, e1r, e1i, a1r, a1i);
+          f1(x0, e0r, e0i, a0r, a0i);
+          const double mr = (a1r - a0r) * inv, mi = (a1i - a0i) * inv;  // mean of x e^{iwx}
+          value_[ns_ + 2 * j] = mr;       // d sin = x cos: the real part
+          value_[ns_ + 2 * j + 1] = -mi;  // d cos = -x sin
+          if (second_) {
+            f2(x1, e1r, e1i, a1r, a1i);
+            f2(x0, e0r, e0i, a0r, a0i);
+            const double nr = (a1r - a0r) * inv, ni = (a1i - a0i) * inv;  // mean of x^2 e^{iwx}
+            value_[q1_ + ns_ + 2 * j] = -ni;
+            value_[q1_ + ns_ + 2 * j + 1] = -nr;
+          }
+          continue;
+        }
         double ds = 0.0, dc = 0.0, ds2 = 0.0, dc2 = 0.0;
         for (int l = 0; l < 3; ++l) {
           const double xn = x0 + dx * c[l];
