@@ -396,10 +396,18 @@ def _final_pass(path: str, options: IdentifyOptions, model: FrictionModel, on_pr
     Hn = H / np.outer(scale, scale)
     newton = bool(np.all(np.isfinite(Hn))) and float(np.linalg.eigvalsh(Hn)[0]) > 1e-12 * float(np.max(np.abs(Hn)))
     z_gn, Ainv = _estimate(Aj, bj)
-    z = z0 + np.linalg.solve(Hn, g / scale) / scale if newton else z_gn
-    # The sandwich and the residual: about the Gauss-Newton solution of [X, J] (its scores sum
-    # to zero, as the exact residual's at the minimum; Newton's linearised residual's do not).
-    rss = float(yty - 2 * z_gn @ bj + z_gn @ Aj @ z_gn)
+    if newton:
+        delta = np.linalg.solve(Hn, g / scale) / scale
+        z = z0 + delta
+        # the RSS at the stepped point to second order: RSS(z0) - g^T delta (Newton's model;
+        # Gauss-Newton's linearised RSS misses the residual's curvature, which is what makes
+        # its steps short on a large residual)
+        rss = float(yty - 2 * theta @ b[:p] + theta @ AX @ theta) - float(g @ delta)
+    else:
+        z = z_gn
+        rss = float(yty - 2 * z_gn @ bj + z_gn @ Aj @ z_gn)
+    # The sandwich: about the Gauss-Newton solution of [X, J] (its scores sum to zero, as the
+    # exact residual's at the minimum; Newton's linearised residual's do not).
     G = sums.blocks
     factor = G / (G - 1) if G > 1 else math.inf
     Wf = np.zeros((p + 2 * q, p + m))
