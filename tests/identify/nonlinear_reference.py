@@ -96,8 +96,9 @@ def _alternate(model: FrictionModel, sig, k, dt, block, speeds, rounds: int = 50
     return FrictionModel("stribeck", math.exp(lx), om)
 
 
-def identify_in_memory(path, options: IdentifyOptions, converge: bool = True) -> tuple[dict, dict, FrictionModel]:
-    """Named parameters and standard errors of the nonlinear model of ``options``, in memory."""
+def identify_in_memory(path, options: IdentifyOptions, converge: bool = True):
+    """Named parameters, standard errors, the model and the fit (relative force error, residual
+    rms) of the nonlinear model of ``options``, in memory."""
     start_kind = "coulomb" if options.friction == "stribeck" else options.friction
     rd, _ = _read(str(path), FrictionModel(start_kind), options, keep=True, required=True)
     sig = _Signals.concat(rd.rows)
@@ -116,4 +117,4 @@ def identify_in_memory(path, options: IdentifyOptions, converge: bool = True) ->
     fit = solve(_sums_from_signals(model, sig, k, dt, block, design=False)[0])
     cov, nl_var = nonlinear_cov(model, sig, k, dt, block, fit.theta)
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
-    return values, errors, model
+    return values, errors, model, fit

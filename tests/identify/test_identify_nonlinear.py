@@ -184,9 +184,12 @@ CASES = {"stribeck+ripple": IdentifyOptions(friction="stribeck", ripple=True, k=
 def test_streaming_fit_equals_the_in_memory_fit(stribeck_ripple_log, case):
     path, _ = stribeck_ripple_log
     options = CASES[case]
-    ref, ref_err, _ = identify_in_memory(path, options)
+    ref, ref_err, _, ref_fit = identify_in_memory(path, options)
     r = identify(path, options)
     assert set(r.parameters) == set(ref)
+    assert abs(r.relative_force_error / ref_fit.relative_error - 1) < 1e-6
+    assert abs(r.residual_rms / ref_fit.residual_rms - 1) < 1e-6
+    assert (r.samples_used, r.blocks) == (ref_fit.samples, ref_fit.blocks)
     for name, value in ref.items():
         assert abs(r.parameters[name] - value) <= 0.01 * ref_err[name], name
         # the sandwich is formed at the last pass's point (a Newton step of at most one standard
