@@ -52,8 +52,8 @@ from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify.filters import WARMUP_K, Rows
-from servo_cli.identify.identify import (KEEP_LIMIT, IdentifyOptions, _fit_stribeck, _read, _Reader, _Signals,
-                                         _sums_from_signals)
+from servo_cli.identify.identify import (KEEP_LIMIT, IdentifyOptions, _check_log, _fit_stribeck, _read, _Reader,
+                                         _Signals, _sums_from_signals)
 from servo_cli.identify.models import FrictionModel
 from servo_cli.identify.regression import BlockSums, Fit, _estimate, condition_number
 
@@ -150,7 +150,6 @@ class _Head:
 
     def __init__(self, limit: int) -> None:
         self.limit, self.rows, self.kept = limit, [], 0
-        self.warmup = None
 
     def add(self, rd: _Reader, rows: Rows) -> None:
         if self.kept >= self.limit or (not self.rows and not rows.used.any()):
@@ -192,8 +191,6 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
 
     rd = _PassReader(base, options, keep=True, required=options.keep_signals, consumer=first)
     rd, replayed = _read(path, base, options, keep=True, on_progress=progress(0), reader=rd)
-    from servo_cli.identify.identify import _check_log
-
     _check_log(path, rd, options)
     k, dt, block = rd.k, rd.dt, rd.block
     info: dict = {"passes": 1}
@@ -262,18 +259,35 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
                         f"from the log's start (is the start representative?): the fit is the minimum nearest it"
                         for name in edge]
 
-    # Pass 3 (and 4): the sums at the refined point with the Jacobian, a Gauss-Newton step.
+    # Pass 3 (and 4): the sums at the refined point with the derivative columns, a Newton step
+    # (within a trust region of the local grid's half-width: xs by at most a factor
+    # exp(LOCAL_WIDTH xs_step), omega by LOCAL_WIDTH om_step; a limited step asks for a pass more).
     for final in range(MAX_FINAL_PASSES):
         fit_, cov, nl_var, step, newton = _final_pass(path, options, model, progress(2 + final))
         info["passes"] += 1
         info["step"] = dict(step)
         info["newton"] = newton
-        model = FrictionModel(model.kind,
-                              model.stribeck_velocity + step.get("stribeck_velocity", 0.0) if stribeck else None,
-                              model.ripple_omega + step.get("ripple_omega", 0.0) if ripple else None)
+        limited = False
+        xs_new = om_new = None
+        if stribeck:
+            xs = model.stribeck_velocity
+            lo, hi = xs * math.exp(-LOCAL_WIDTH * xs_step), xs * math.exp(LOCAL_WIDTH * xs_step)
+            xs_new = min(max(xs + step["stribeck_velocity"], lo), hi)
+            limited |= xs_new != xs + step["stribeck_velocity"]
+        if ripple:
+            om = model.ripple_omega
+            om_new = min(max(om + step["ripple_omega"], om - LOCAL_WIDTH * om_step), om + LOCAL_WIDTH * om_step)
+            limited |= om_new != om + step["ripple_omega"]
+        model = FrictionModel(model.kind, xs_new, om_new)
         tol = NEWTON_TOLERANCE if newton else GN_TOLERANCE
-        if all(abs(step[n]) <= tol * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0):
+        converged = not limited and all(abs(step[n]) <= tol * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0)
+        if converged:
             break
+    if not converged and (limited or not newton):
+        info["warnings"].append(
+            f"the nonlinear parameters did not converge in {info['passes']} passes (last step: "
+            + ", ".join(f"{n} {v:.3g}" for n, v in step.items())
+            + ("; limited to the local grid" if limited else "; Gauss-Newton") + "): the fit is approximate")
     if on_progress is not None:
         on_progress(1.0)
     return rd, replayed, model, fit_, cov, nl_var, info
