@@ -595,3 +595,39 @@ MUTANTS += [  # issue 15: the clean-block shortcuts of _Run.process and the trut
       equivalent="the next block's first time then differs from the buffer's, so the searchsorted path runs and "
                  "trims the buffer itself: the same truth values, only slower"),
 ]
+
+# -- issue 20: the nonlinear models in passes (servo_cli/identify/nonlinear.py, nonlinear_scan.hpp)
+PY_NL = ["tests/identify/test_identify_nonlinear.py", "tests/identify/test_identify_sim.py"]
+P = "servo_cli/identify/nonlinear.py"
+MUTANTS += [
+    m("nl-newton-curvature", P, "H[p + l, p + l] -= theta[k] * r_d2[col]", "H[p + l, p + l] += theta[k] * r_d2[col]",
+      "Newton: the second derivatives' term with the wrong sign", pytest=PY_NL),
+    m("nl-jacobian-coefficients", P,
+      'pairs += [(idx["ripple_cos"], c, m - 1), (idx["ripple_sin"], c + 1, m - 1)]',
+      'pairs += [(idx["ripple_sin"], c, m - 1), (idx["ripple_cos"], c + 1, m - 1)]',
+      "Jacobian: the ripple's derivative columns scaled by the other coefficient", pytest=PY_NL),
+    m("nl-parabola-sign", P, "off = min(max(0.5 * (f0 - f2) / den, -0.5), 0.5)",
+      "off = min(max(-0.5 * (f0 - f2) / den, -0.5), 0.5)", "grid refinement: the parabola's minimum mirrored",
+      pytest=PY_NL),
+    m("nl-percentile-bin", P, "return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)",
+      "return lower * 10.0 ** ((frac + 1) / SPEED_BINS_PER_DECADE)", "speed percentiles one bin high", pytest=PY_NL),
+    m("nl-meat-point", P, "cov_full = factor * (Ainv @ (Wf.T @ sums.meat(Wf @ z_gn) @ Wf) @ Ainv)",
+      "cov_full = factor * (Ainv @ (Wf.T @ sums.meat(Wf @ z0) @ Wf) @ Ainv)",
+      "sandwich about the pass's point (not the Gauss-Newton solution)", pytest=PY_NL),
+]
+MUTANTS += [
+    m("nls-chain-rest", H + "nonlinear_scan.hpp", "for (std::size_t c = 0; c < q_; ++c) y1[c] = y2[c] = val[c];",
+      "for (std::size_t c = 0; c < q_; ++c) y1[c] = y2[c] = 0.0;", "scanner: chains start at 0, not at rest",
+      ctest=["test_nonlinear_scan"], pytest=PY_NL),
+    m("nls-d2-stribeck", H + "nonlinear_scan.hpp", "e * u * u * (4.0 * u * u - 6.0) / (xs_[i] * xs_[i])",
+      "e * u * u * (4.0 * u * u - 5.0) / (xs_[i] * xs_[i])", "scanner: second derivative in xs, 6 -> 5",
+      ctest=["test_nonlinear_scan"], pytest=PY_NL),
+    m("nls-dcos-sign", H + "nonlinear_scan.hpp", "value_[ns_ + 2 * j + 1] = -mi;  // d cos = -x sin",
+      "value_[ns_ + 2 * j + 1] = mi;  // d cos = -x sin", "scanner: closed-form d cos/d omega sign",
+      ctest=["test_nonlinear_scan"], pytest=PY_NL),
+    m("nls-interval", H + "nonlinear_scan.hpp", "d = intervals[r] == dt_ ? &fixed_ : &local;", "d = &fixed_;",
+      "scanner: per-sample intervals ignored", ctest=["test_nonlinear_scan"], pytest=PY_NL),
+    m("nls-cross-sum", H + "nonlinear_scan.hpp", "for (std::size_t j = 0; j < 2 * no_; ++j) a[j] += si * rc[j];",
+      "for (std::size_t j = 0; j < 2 * no_; ++j) a[j] += si * rc[j] * 1.01;", "scanner: S^T R sums +1 %",
+      ctest=[], pytest=["tests/identify/test_identify_nonlinear.py"]),
+]
