@@ -262,7 +262,7 @@ def test_speed_percentiles_and_travel_from_the_histogram():
         positions.append(x[used])
     s, x = np.concatenate(speeds), np.concatenate(positions)
     for q in (50, 99):
-        assert abs(h.percentile(q) / np.percentile(s, q) - 1) <= 2.5e-3  # a bin: 10^(1/1000)
+        assert abs(h.percentile(q) / np.percentile(s, q) - 1) <= 1.15e-3  # half a bin (10^(1/1000)): 2e-4 here
     assert h.travel == np.ptp(x)
 
 
