@@ -249,6 +249,11 @@ class _Reader:
         self._offset = 0.0  # added to the times of this run (--combine: runs one after another)
         self._last_time: float | None = None
         self._need = PROBE_INTERVALS
+        #: keep the first raw_limit samples as filtered (time, position, held voltage, restart), for
+        #: refits of the head with other filters (:mod:`.nonlinear`)
+        self.raw_limit = 0
+        self.raw_head: list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]] = []
+        self._raw_kept = 0
 
     def prepare(self, dt: float | None, duration: float = math.inf, resolution: float | None = None,
                 path: str | None = None) -> None:
@@ -370,6 +375,10 @@ class _Reader:
                     refit.filters.restart()
             if not good[sel].all():  # a bad run: skipped (its segment restarts after it)
                 continue
+            if self._raw_kept < self.raw_limit:
+                take = slice(s0, min(s1, s0 + self.raw_limit - self._raw_kept))
+                self.raw_head.append((time[take], x[take], u_held[take], restart or not self.raw_head))
+                self._raw_kept += take.stop - take.start
             self._feed(self.filters.push(time[sel], x[sel], u_held[sel]))
             if self.refitting:
                 for refit in self.refits.values():
@@ -639,7 +648,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     rd.rows = []  # held once, in sig
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
     t = fit.t95()
-    unc, refit_warnings = _uncertainty(model, values, errors, t, rd, sig, nonlinear)
+    unc, refit_warnings = _uncertainty(model, values, errors, t, rd, nonlinear,
+                                       info.get("head_refits") if nonlinear else None)
     # On the first KEEP_LIMIT rows (all rows are held only for --plot).
     head = sig.head(KEEP_LIMIT) if sig is not None else None
     causes = (diagnosis_mod.diagnosis(model, head, k, dt, block, _sums_from_signals)
@@ -669,52 +679,51 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     return result
 
 
-def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd: _Reader, sig: _Signals | None,
-                 nonlinear: bool) -> tuple[uncertainty.Uncertainty, list[str]]:
+def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd: _Reader, nonlinear: bool,
+                 head_refits: dict | None = None) -> tuple[uncertainty.Uncertainty, list[str]]:
     """The refits of :mod:`.uncertainty` (2 k, 2 k_v, the stricter selection) and what they give: the
-    statistical and systematic parts of the intervals, and the disagreement warnings."""
+    statistical and systematic parts of the intervals, and the disagreement warnings. The linear
+    models' refits are block sums of the reader (``rd``); the nonlinear ones' are whole fits of
+    the log's head (``head_refits``, :func:`.nonlinear.fit`), compared with the same fit of it."""
     need = max(20 * rd.sums.p, 4)
-    refits: dict[str, tuple[dict, dict] | None] = {}
+    refits: dict[str, tuple[dict, dict]] = {}
     notes = []
     head = None  # the fit over the refits' part of the log, when they take less than all of it
-    if nonlinear:  # the nonlinear parameters held at their estimate: the linear part refitted on the kept rows
-        candidates = {}
-        notes.append("k, velocity: the refits with other filters are not made for the nonlinear models "
-                     "(stribeck, --ripple)")
-        if sig is not None and sig.used_strict is not None:
-            candidates["selection"] = _sums_from_signals(model, sig, rd.k, rd.dt, rd.block, design=False,
-                                                         used=sig.used_strict)[0]
-            base = _sums_from_signals(model, sig, rd.k, rd.dt, rd.block, design=False)[0]
-            base_fit = solve(base)
-            if base.blocks >= 4 and not base_fit.rank_deficient:
-                head = named_parameters(model, base_fit.theta, base_fit.cov, {})[0]
-                notes.append(f"selection: refitted on the first {len(sig.time)} rows, against the fit of the same "
-                             f"rows")
-            else:
-                candidates = {}
+    if nonlinear:
+        head = (head_refits or {}).get("base")
+        if head is None:
+            notes.append("k, velocity, selection: the log's head has too few usable rows for the refits")
+        else:
+            for source in ("k", "velocity", "selection"):
+                if (head_refits or {}).get(source) is not None:
+                    refits[source] = (head_refits[source], {})
+                else:
+                    notes.append(f"{source}: the refit of the head has too few usable rows")
+            notes.append(f"k, velocity, selection: the whole fit (nonlinear parameters searched again) on the "
+                         f"log's first {KEEP_LIMIT} samples, against the same fit of them")
     else:
         candidates = {name: refit.sums for name, refit in rd.refits.items()}
         candidates["selection"] = rd.sums_strict
-    if not nonlinear and rd.sums_head is not None and rd.sums_head.samples < rd.sums.samples:
-        head_fit = solve(rd.sums_head)
-        if rd.sums_head.blocks >= 4 and not head_fit.rank_deficient:
-            head = named_parameters(model, head_fit.theta, head_fit.cov, {})[0]
-            notes.append(f"k, velocity, selection: refitted on the first {REFIT_SAMPLES} samples of the log, "
-                         f"against the fit of the same samples")
-    for source, sums in candidates.items():
-        if sums is None:
-            continue
-        if sums.samples < need or sums.blocks < 4:
-            notes.append(f"{source}: the refit has too few samples ({sums.samples} in {sums.blocks} blocks)")
-            continue
-        f = solve(sums)
-        if f.rank_deficient:
-            notes.append(f"{source}: the refit is singular")
-            continue
-        refits[source] = named_parameters(model, f.theta, f.cov, {})
-        if head is not None:  # the difference on the same samples, applied to the fit
-            refits[source] = ({n: values[n] + v - head[n] for n, v in refits[source][0].items() if n in head},
-                              refits[source][1])
+        if rd.sums_head is not None and rd.sums_head.samples < rd.sums.samples:
+            head_fit = solve(rd.sums_head)
+            if rd.sums_head.blocks >= 4 and not head_fit.rank_deficient:
+                head = named_parameters(model, head_fit.theta, head_fit.cov, {})[0]
+                notes.append(f"k, velocity, selection: refitted on the first {REFIT_SAMPLES} samples of the log, "
+                             f"against the fit of the same samples")
+        for source, sums in candidates.items():
+            if sums is None:
+                continue
+            if sums.samples < need or sums.blocks < 4:
+                notes.append(f"{source}: the refit has too few samples ({sums.samples} in {sums.blocks} blocks)")
+                continue
+            f = solve(sums)
+            if f.rank_deficient:
+                notes.append(f"{source}: the refit is singular")
+                continue
+            refits[source] = named_parameters(model, f.theta, f.cov, {})
+    if head is not None:  # the difference on the same samples, applied to the fit
+        refits = {source: ({n: values[n] + v - head[n] for n, v in vals.items() if n in head and n in values}, errs)
+                  for source, (vals, errs) in refits.items()}
     noise_bias = rd.k_choice.bias if rd.k_choice is not None else None
     unc = uncertainty.combine(values, errors, t, {s: r[0] for s, r in refits.items()}, noise_bias)
     unc.notes += notes

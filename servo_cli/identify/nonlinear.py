@@ -52,7 +52,7 @@ import numpy as np
 from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
-from servo_cli.identify.filters import WARMUP_K, Rows
+from servo_cli.identify.filters import VELOCITY_K_SAMPLES, WARMUP_K, Rows, SignalFilters
 from servo_cli.identify.identify import (KEEP_LIMIT, IdentifyOptions, _check_log, _fit_stribeck, _read, _Reader,
                                          _Signals, _sums_from_signals)
 from servo_cli.identify.models import FrictionModel
@@ -134,6 +134,72 @@ class _PassReader(_Reader):
             self.consumer(self, rows)
 
 
+def _head_search(base: FrictionModel, sig: _Signals, k, dt, block, speeds, grid, stribeck: bool,
+                 ripple: bool) -> FrictionModel:
+    """The nonlinear parameters on signals in memory (the head): ``xs`` by a 25-point log-spaced
+    scan and golden section, ``omega`` by the ripple scan over ``grid`` and golden section,
+    then ``xs`` again with the ripple in."""
+    model = base
+    if stribeck:
+        model = _fit_stribeck(FrictionModel("stribeck", 0.1), sig, k, dt, block, speeds)
+    if ripple:
+        scan = ripple_mod._Scan(model, sig, k, dt, block, _sums_from_signals)
+        model = FrictionModel(model.kind, model.stribeck_velocity, ripple_mod._search(scan, grid))
+        del scan
+        if stribeck:
+            model = _fit_stribeck(model, sig, k, dt, block, speeds)
+    return model
+
+
+def _head_signals(rd: _Reader, base: FrictionModel, options: IdentifyOptions, k: float, dt: float,
+                  **filters) -> _Signals:
+    """The head's samples (``rd.raw_head``) through the identification's filters with other
+    settings (``filters``: SignalFilters' keywords), as signals in memory."""
+    f = SignalFilters(base, k=k, dt=dt, min_speed=options.min_speed, max_low_weight=options.max_low_weight, **filters)
+    rows = []
+    for time, x, u, restart in rd.raw_head:
+        if restart:
+            f.restart()
+        r = f.push(time, x, u)
+        if r is not None and len(r.time):
+            rows.append(r)
+    return _Signals.concat(rows)
+
+
+def _head_refits(rd: _Reader, base: FrictionModel, options: IdentifyOptions, k, dt, block, speeds, grid,
+                 stribeck: bool, ripple: bool) -> dict:
+    """The systematic part's refits for the nonlinear models (servo_cli/identify/uncertainty.py),
+    on the log's head (its first KEEP_LIMIT samples), each the whole fit (the nonlinear
+    parameters searched again, then the linear ones): with every filter at 2 k, with the
+    velocity estimate at 2 k_v, on the stricter selection; and the same fit with the filters of
+    the identification (``base``), which the refits are compared with. Named parameters each;
+    a refit whose head has too few used rows is left out (None)."""
+    from servo_cli.identify.models import named_parameters
+    from servo_cli.identify.regression import solve
+    from servo_cli.identify.uncertainty import STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
+
+    strict = (STRICT_SPEED_FACTOR * options.min_speed, options.max_low_weight / STRICT_WEIGHT_DIVISOR)
+    variants = {"base": (k, {}), "k": (2 * k, {}), "velocity": (k, {"velocity_samples": 2 * VELOCITY_K_SAMPLES}),
+                "selection": (k, {"strict": strict})}
+    need = 10 * (len(base.column_names()) + 3)
+    out: dict = {}
+    for name, (kk, kw) in variants.items():
+        sig = _head_signals(rd, base, options, kk, dt, **kw)
+        if name == "selection" and sig.used_strict is not None:
+            sig = dataclasses.replace(sig, used=sig.used_strict)
+        if int(sig.used.sum()) < need:
+            out[name] = None
+            continue
+        model = _head_search(base, sig, kk, dt, block, speeds, grid, stribeck, ripple)
+        sums = _sums_from_signals(model, sig, kk, dt, block, design=False)[0]
+        if sums.blocks < 4:
+            out[name] = None
+            continue
+        f = solve(sums)
+        out[name] = None if f.rank_deficient else named_parameters(model, f.theta, f.cov, {})[0]
+    return out
+
+
 def row_intervals(rows: Rows) -> np.ndarray | None:
     """The interval ending at each row [s] when the filters discretise per interval
     (``Rows.intervals``), else ``None`` (the fixed sample time)."""
@@ -194,6 +260,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
 
     # k from the log's head (when --k is not given), the stricter selection's weights in the rows
     rd = _PassReader(base, options, keep=True, required=options.keep_signals, consumer=first, choose=True, strict=True)
+    rd.raw_limit = KEEP_LIMIT  # the head's samples, for the refits of the systematic part
     rd, replayed = _read(path, base, options, keep=True, on_progress=progress(0), reader=rd)
     _check_log(path, rd, options)
     k, dt, block = rd.k, rd.dt, rd.block
@@ -214,16 +281,10 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     grid = ripple_mod.omega_grid_from(travel, v50, v99, dt, k, options.ripple_omega_range) if ripple else None
     if ripple and len(grid) < 2:
         raise ServoCliError("--ripple: the motion covers too little travel to find a spatial frequency")
-    model = base
-    if stribeck:
-        model = _fit_stribeck(FrictionModel("stribeck", 0.1), hsig, k, dt, block, speeds)
-    if ripple:
-        scan = ripple_mod._Scan(model, hsig, k, dt, block, _sums_from_signals)
-        model = FrictionModel(model.kind, model.stribeck_velocity, ripple_mod._search(scan, grid))
-        del scan
-        if stribeck:
-            model = _fit_stribeck(model, hsig, k, dt, block, speeds)
+    model = _head_search(base, hsig, k, dt, block, speeds, grid, stribeck, ripple)
     del hsig
+    info["head_refits"] = _head_refits(rd, base, options, k, dt, block, speeds, grid, stribeck, ripple)
+    rd.raw_head = []
     info["head"] = {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
     info["grid_statistics"] = {"travel": travel, "v50": v50, "v99": v99}
 
