@@ -153,8 +153,8 @@ def _print(result, output, plot_path, window=None) -> None:
         se = result.stderr[name]
         interval = f"[{lo:.6g}, {hi:.6g}]" if math.isfinite(se) else "-"
         click.echo(f"{name:<28} {value:>14.6g} {se:>11.3g} {systematic.get(name, 0.0):>11.3g} {interval:>32}")
-    click.echo("  (total = t_0.975 stderr + systematic: the refits at 2 k and on a stricter selection near zero "
-               "velocity, and the predicted noise bias of b; docs/identify.md)")
+    click.echo("  (total = t_0.975 stderr + systematic: the refits at 2 k, with the velocity estimate at 2 k_v and "
+               "on a stricter selection near zero velocity, and the predicted noise bias of b; docs/identify.md)")
     click.echo(f"relative force error {100 * result.relative_force_error:.4g} %, residual rms "
                f"{result.residual_rms:.4g} N, condition {result.condition:.4g}")
     for v in result.validation:

@@ -690,13 +690,14 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
     notes = []
     head = None  # the fit over the refits' part of the log, when they take less than all of it
     if nonlinear:
-        head = (head_refits or {}).get("base")
+        base = (head_refits or {}).get("base")
+        head = base[0] if base is not None else None
         if head is None:
             notes.append("k, velocity, selection: the log's head has too few usable rows for the refits")
         else:
             for source in ("k", "velocity", "selection"):
                 if (head_refits or {}).get(source) is not None:
-                    refits[source] = (head_refits[source], {})
+                    refits[source] = head_refits[source]
                 else:
                     notes.append(f"{source}: the refit of the head has too few usable rows")
             notes.append(f"k, velocity, selection: the whole fit (nonlinear parameters searched again) on the "

@@ -172,8 +172,9 @@ def _head_refits(rd: _Reader, base: FrictionModel, options: IdentifyOptions, k, 
     on the log's head (its first KEEP_LIMIT samples), each the whole fit (the nonlinear
     parameters searched again, then the linear ones): with every filter at 2 k, with the
     velocity estimate at 2 k_v, on the stricter selection; and the same fit with the filters of
-    the identification (``base``), which the refits are compared with. Named parameters each;
-    a refit whose head has too few used rows is left out (None)."""
+    the identification (``base``), which the refits are compared with. Named parameters and
+    their standard errors each (the nonlinear parameters' NaN: held in the linear part's
+    sandwich); a refit whose head has too few used rows is left out (None)."""
     from servo_cli.identify.models import named_parameters
     from servo_cli.identify.regression import solve
     from servo_cli.identify.uncertainty import STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
@@ -196,7 +197,7 @@ def _head_refits(rd: _Reader, base: FrictionModel, options: IdentifyOptions, k, 
             out[name] = None
             continue
         f = solve(sums)
-        out[name] = None if f.rank_deficient else named_parameters(model, f.theta, f.cov, {})[0]
+        out[name] = None if f.rank_deficient else named_parameters(model, f.theta, f.cov, {})
     return out
 
 
