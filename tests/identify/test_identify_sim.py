@@ -51,7 +51,12 @@ def test_stribeck_with_ripple(stribeck_ripple_log):
     assert _rel(p["ripple_omega"], s.ripple_omega) < 0.002
     assert abs(math.remainder(p["ripple_phase"] - s.ripple_phase, 2 * math.pi)) < 0.02
     assert set(r.stderr) == set(p) and all(np.isfinite(v) and v > 0 for v in r.stderr.values())
-    assert r.warnings == []
+    # no identifiability warning; the fit at 2 k disagrees beyond the (narrow) statistical
+    # intervals on this noise-free log, which the sensitivity check says (issue 20)
+    assert [w for w in r.warnings if " and 2k: the fits disagree" not in w] == []
+    for name, value in {"b": s.b, "ripple_amplitude": s.ripple_amplitude, "ripple_omega": s.ripple_omega}.items():
+        lo, hi = r.interval95[name]  # the total intervals, with the systematic part, hold the truth
+        assert lo <= value <= hi, (name, value, lo, hi)
 
 
 def test_without_ripple_says_the_residual_is_periodic(stribeck_ripple_log):
