@@ -1,7 +1,7 @@
 """The ``servo-cli`` command line: parses, calls library functions, prints.
 
 Exit status: 0 success, 1 failure (one line on stderr; ``--debug`` shows the traceback),
-2 usage error.
+2 usage error, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from servo_cli.cli.plot import plot
 from servo_cli.cli.replay import replay_command
 from servo_cli.cli.simulate import simulate
 from servo_cli.cli.sweep import sweep_command
+from servo_cli.common import interrupts
 from servo_cli.common.errors import ServoCliError
 from servo_cli.log.errors import one_line
 
@@ -57,12 +58,19 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: runs the CLI, turning known failures into one line and exit status 1."""
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
+    interrupts.install()  # SIGTERM unwinds like Ctrl-C: staging files removed, uploads aborted
     try:
         with log_damage_warnings():  # a truncated log: one warning line, then go on
-            code = cli.main(args=args, prog_name="servo-cli", standalone_mode=False)
+            # not cli.main(): it turns Ctrl-C into click's "Aborted." (exit 1)
+            with cli.make_context("servo-cli", args) as ctx:
+                code = cli.invoke(ctx)
         if isinstance(code, int) and code:  # a command's ctx.exit(1) (e.g. info --check)
             return code
-    except click.exceptions.Abort:
+    except click.exceptions.Abort as exc:
+        if isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            cause = exc.__cause__ or exc.__context__
+            click.echo(interrupts.message(cause), err=True)
+            return interrupts.exit_status(cause)
         click.echo("Aborted.", err=True)
         return 1
     except click.ClickException as exc:
@@ -83,9 +91,9 @@ def main(argv: list[str] | None = None) -> int:
             message = str(exc)
         click.echo(f"error: {one_line(message)}", err=True)
         return 1
-    except KeyboardInterrupt:
-        click.echo("interrupted", err=True)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C (130) or SIGTERM (143)
+        click.echo(interrupts.message(exc), err=True)
+        return interrupts.exit_status(exc)
     return 0
 
 

@@ -6,7 +6,7 @@ import math
 
 import click
 
-from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, window_options
+from servo_cli.cli.options import check_distinct_outputs, check_summary, fail_if_any_failed, parallel_options, window_options
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file, check_output
 from servo_cli.common.parallel import ParallelOptions
@@ -95,6 +95,7 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
                        as_json, quiet)
         return
     log, others = paths[0], tuple(paths[1:])
+    check_distinct_outputs([("-o", output), ("--plot", plot_path)])
     for path in (output, plot_path):
         if path is not None:
             check_output(path, force=force, inputs=(*paths, *validate))
@@ -180,7 +181,7 @@ def _timing(timing: dict) -> str:
 def _identify_many(paths, options, output, summary, force, parallel, as_json, quiet) -> None:
     """Several logs: one model file each, a row each (printed, and in the --summary table)."""
     outputs = output_paths(output, paths, force=force)
-    check_summary(summary, paths, force=force)
+    check_summary(summary, paths, force=force, outputs=outputs)
     bar = Progress(len(paths), "identify", enabled=not quiet and not as_json)
     try:
         rows, info = identify_many(paths, options, outputs, parallel, on_done=bar.update)

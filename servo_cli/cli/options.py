@@ -76,13 +76,34 @@ def log_damage_warnings() -> Iterator[None]:
         yield
 
 
-def check_summary(summary: str | None, paths: Sequence[str], *, force: bool) -> None:
-    """``--summary TABLE`` of a many-log run: a ``.parquet``/``.csv`` output, checked before any work."""
+def check_distinct_outputs(named: Sequence[tuple[str, str | None]]) -> None:
+    """Outputs given as ``(option, path)`` pairs (``("-o", "est/a.csv")``, ``("--summary", ...)``)
+    never name one file (or object) twice: one run would silently replace its own output.
+    One line naming both: ``error: x.csv: both -o and --summary would write it``."""
+    from servo_cli.common.errors import ServoCliError
+    from servo_cli.common.storage import same_file
+
+    seen: list[tuple[str, str]] = []
+    for option, path in named:
+        if path is None:
+            continue
+        for other_option, other in seen:
+            if same_file(path, other):
+                raise ServoCliError(f"{path}: both {other_option} ({other}) and {option} would write it: "
+                                    f"give them different names")
+        seen.append((option, path))
+
+
+def check_summary(summary: str | None, paths: Sequence[str], *, force: bool,
+                  outputs: Sequence[str | None] = ()) -> None:
+    """``--summary TABLE`` of a many-log run: a ``.parquet``/``.csv`` output, checked before any
+    work: never an input, never one of the ``-o`` ``outputs``."""
     if summary is not None:
         from servo_cli.common.outputs import check_output
         from servo_cli.common.table import table_kind
 
         table_kind(summary)
+        check_distinct_outputs([*(("-o", o) for o in outputs), ("--summary", summary)])
         check_output(summary, force=force, inputs=tuple(paths))
 
 

@@ -202,7 +202,7 @@ def _replay_many(paths, options, output, force, parallel, as_json, quiet, t_min,
     for out in outputs:
         if out is not None:
             output_kind(out)
-    check_summary(summary, paths, force=force)
+    check_summary(summary, paths, force=force, outputs=outputs)
     bar = Progress(len(paths), "replay", enabled=not quiet and not as_json)
     try:
         results, info = replay_many(paths, options, outputs, parallel, on_done=bar.update)

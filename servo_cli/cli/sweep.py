@@ -6,6 +6,7 @@ import math
 
 import click
 
+from servo_cli.cli.options import check_distinct_outputs
 from servo_cli.common.outputs import check_output
 from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
@@ -112,6 +113,7 @@ def sweep_command(log, scenario_name, config_path, params, duration, tie, estima
         raise click.UsageError(str(exc)) from None
     if not spec.swept and not grids:
         raise click.UsageError("nothing to sweep: give a grid, e.g. --k 1e-4:1e-2:20log (see --help)")
+    check_distinct_outputs([("-o", output), ("--plot", plot_path)])
     for path in (output, plot_path):
         if path is not None:
             check_output(path, force=force, inputs=(log,) if log else ())

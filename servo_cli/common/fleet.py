@@ -15,6 +15,7 @@ import os
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from servo_cli.common import publish
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.parallel import ParallelOptions, RunInfo, run_tasks
 
@@ -28,6 +29,8 @@ class FleetTask:
     path: str
     options: Any
     output: str | None
+    #: the output's final step is exclusive (checked without --force: servo_cli.common.publish)
+    exclusive: bool = False
 
 
 def error_message(exc: BaseException) -> str:
@@ -52,6 +55,8 @@ def error_row(path: str, exc: BaseException) -> dict:
 
 def run_one(task: FleetTask) -> dict:
     """Runs one log's task in a worker; its error as a row (nothing raises out of a task)."""
+    if task.exclusive and task.output is not None:
+        publish.declare_exclusive([task.output])
     try:
         return task.fn(task.path, task.options, task.output)
     except Exception as exc:  # noqa: BLE001 - any failure of one log is that log's row
@@ -66,5 +71,6 @@ def run_fleet(fn: FleetFn, paths: Sequence[str], options: Any, outputs: Sequence
     outputs = list(outputs) if outputs is not None else [None] * len(paths)
     if len(outputs) != len(paths):
         raise ValueError("one output per log")
-    tasks = [FleetTask(fn, os.fspath(p), options, o) for p, o in zip(paths, outputs)]
+    tasks = [FleetTask(fn, os.fspath(p), options, o, o is not None and publish.exclusive(o))
+             for p, o in zip(paths, outputs)]
     return run_tasks(run_one, tasks, parallel, on_done=on_done)

@@ -20,7 +20,7 @@ import sys
 from collections.abc import Iterator
 from typing import IO
 
-from servo_cli.common import storage
+from servo_cli.common import publish, storage
 from servo_cli.common.errors import OutputExistsError, ServoCliError, named_os_error
 
 from servo_cli.common.tempfiles import TEMP_SUFFIX, create_temp
@@ -102,6 +102,7 @@ def check_output(path: str, *, force: bool, inputs: tuple[str, ...] = ()) -> Non
     (``s3://...``) is checked by :func:`servo_cli.common.storage.check_remote_output`."""
     if not storage.is_local(path):
         storage.check_remote_output(path, force=force, inputs=inputs)
+        publish.declare(path, force=force)
         return
     path = storage.local_path(path)  # a file:// URL is its local path
     for src in inputs:
@@ -115,6 +116,7 @@ def check_output(path: str, *, force: bool, inputs: tuple[str, ...] = ()) -> Non
     if not os.path.isdir(folder):
         raise ServoCliError(f"{path}: folder {folder} does not exist")
     remove_stale_temps(path)
+    publish.declare(path, force=force)  # the final step creates it exclusively unless force
 
 
 @contextlib.contextmanager
@@ -135,7 +137,7 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO]:
         fh.flush()
         os.fsync(fh.fileno())
         fh.close()
-        os.replace(tmp, local)
+        publish.finish_local(tmp, local)
     except BaseException as exc:
         with contextlib.suppress(OSError):  # closing flushes: it can fail again (ENOSPC)
             fh.close()
@@ -162,7 +164,7 @@ class TempOutput:
             self.file.flush()
             os.fsync(self.file.fileno())
             self.file.close()
-            os.replace(self._tmp, self.path)
+            publish.finish_local(self._tmp, self.path)
         except OSError as exc:
             self.discard()
             raise named_os_error(exc, self.path) from None

@@ -31,9 +31,11 @@ import sys
 import threading
 import time
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from functools import partial
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from servo_cli.common import interrupts
 from servo_cli.common.errors import ServoCliError
 
 BACKENDS = ("auto", "dask", "processes", "serial")
@@ -126,6 +128,12 @@ def _set_task_cores(cores: int) -> None:
     os.environ[TASK_CORES_ENV] = str(cores)
 
 
+def _init_pool_worker(cores: int, parent: int) -> None:
+    """Run in each pool worker: its cores, and dying with its client (:mod:`.interrupts`)."""
+    _set_task_cores(cores)
+    interrupts.init_worker(parent)
+
+
 def _local_share(workers: int) -> int:
     """Each local worker's cores: this process's (:func:`task_cores`, so a
     ``SERVO_UIO_TASK_CORES`` set by the user is divided too) over the workers."""
@@ -199,13 +207,15 @@ def _mp_context():
 def _run_processes(fn, tasks, workers, on_done):
     t0 = time.perf_counter()
     results: list[Any] = [None] * len(tasks)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_set_task_cores,
-                             initargs=(_local_share(workers),)) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_init_pool_worker,
+                               initargs=(_local_share(workers), os.getpid()))
+    try:
         # the workers start on the first submission: time start-up (with the task's module
         # imported) apart from the work
         list(pool.map(_warm, [fn.__module__] * workers))
         t1 = time.perf_counter()
-        futures = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
+        run = partial(interrupts.run_in_worker, fn)
+        futures = {pool.submit(run, task): i for i, task in enumerate(tasks)}
         pending = set(futures)
         done_count = 0
         while pending:
@@ -221,8 +231,34 @@ def _run_processes(fn, tasks, workers, on_done):
                 if on_done is not None:
                     on_done(done_count)
         t2 = time.perf_counter()
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
     return results, RunInfo("processes", "ProcessPoolExecutor", workers, len(tasks), t1 - t0, t2 - t1,
                             time.perf_counter() - t2)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, timeout: float = 10.0) -> None:
+    """Stops a pool at once (an error or an interrupt in the client): SIGTERM to every worker,
+    whose running task unwinds (its staging files removed), then waits for them to end
+    (SIGKILL after ``timeout`` seconds), so that no worker outlives the client."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, ValueError, AttributeError):
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+        except (OSError, ValueError, AttributeError, AssertionError):
+            pass
 
 
 def _warm(module: str) -> None:

@@ -36,6 +36,7 @@ from typing import IO, Sequence
 from urllib.parse import unquote, urlsplit
 
 from servo_cli.common.errors import OutputExistsError, ServoCliError
+from servo_cli.common.publish import OutputAppearedError, conflict_name, exclusive, finish_local
 from servo_cli.common.tempfiles import create_temp
 
 __all__ = ["READ_BLOCK", "READ_CACHE", "Staging", "check_remote_output", "exists", "expand", "is_local",
@@ -273,8 +274,22 @@ class Staging:
             return
         try:
             fs, inner = _fs(self.target)
-            fs.put_file(self.local, inner)
-            fs.invalidate_cache(inner)
+            if not exclusive(self.target):
+                _upload(fs, self.local, inner, create=False)
+                return
+            try:
+                _upload(fs, self.local, inner, create=True)
+            except FileExistsError:  # the object appeared meanwhile: keep this result next to it
+                kept = None
+                for n in range(100):
+                    candidate = conflict_name(self.target, n)
+                    try:
+                        _upload(fs, self.local, _fs(candidate)[1], create=True)
+                        kept = candidate
+                        break
+                    except FileExistsError:
+                        continue
+                raise OutputAppearedError(self.target, kept) from None
         except (FileNotFoundError, PermissionError) as exc:
             raise _named(exc, self.target) from None
         finally:
@@ -291,6 +306,68 @@ class Staging:
             self._dir = None
 
 
+def _is_s3(fs) -> bool:
+    return "s3" in (fs.protocol if isinstance(fs.protocol, (tuple, list)) else (fs.protocol,))
+
+
+def _upload(fs, local: str, inner: str, *, create: bool) -> None:
+    """Uploads ``local`` to ``inner``; ``create``: only if no object is there (S3: the
+    conditional ``IfNoneMatch: *`` of s3fs's ``mode="create"``; another store: a check just
+    before the upload, docs/scale.md) else ``FileExistsError``. An interrupt (Ctrl-C, SIGTERM)
+    during a multipart upload aborts the upload (no incomplete upload is left in the bucket)."""
+    s3 = _is_s3(fs)
+    if create and not s3:
+        fs.invalidate_cache(inner)
+        if fs.exists(inner):
+            raise FileExistsError(errno.EEXIST, "File exists", inner)
+    if not s3:
+        try:
+            fs.put_file(local, inner)
+        finally:
+            fs.invalidate_cache(inner)
+        return
+    import asyncio
+    import time
+
+    started = time.time()
+    # on s3fs's own loop, so that an interrupt can cancel the upload (fsspec's sync wrapper
+    # would leave it running in its I/O thread) before its multipart upload is aborted
+    fut = asyncio.run_coroutine_threadsafe(
+        fs._put_file(local, inner, mode="create" if create else "overwrite"), fs.loop)
+    try:
+        fut.result()
+    except BaseException as exc:
+        if not isinstance(exc, Exception):  # interrupted: s3fs aborts only on errors
+            fut.cancel()
+            time.sleep(0.2)
+            abort_uploads(fs, inner, since=started)
+        raise
+    finally:
+        fs.invalidate_cache(inner)
+
+
+def abort_uploads(fs, inner: str, *, since: float) -> int:
+    """Aborts the incomplete S3 multipart uploads of key ``inner`` begun at ``since`` (epoch
+    seconds) or later (this run's); returns how many."""
+    import datetime
+
+    bucket, _, key = inner.partition("/")
+    aborted = 0
+    try:
+        listing = fs.call_s3("list_multipart_uploads", Bucket=bucket, Prefix=key)
+        for up in listing.get("Uploads", []):
+            initiated = up.get("Initiated")
+            if up.get("Key") != key:
+                continue
+            if isinstance(initiated, datetime.datetime) and initiated.timestamp() < since - 5:
+                continue
+            fs.call_s3("abort_multipart_upload", Bucket=bucket, Key=key, UploadId=up["UploadId"])
+            aborted += 1
+    except Exception:  # noqa: BLE001 - best effort while exiting
+        pass
+    return aborted
+
+
 @contextlib.contextmanager
 def open_output(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO]:
     """A file object for the output ``path``, complete at ``path`` when the ``with`` block ends
@@ -304,7 +381,7 @@ def open_output(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO]:
         fh.flush()
         os.fsync(fh.fileno())
         fh.close()
-        os.replace(tmp, staging.local)
+        finish_local(tmp, staging.local)
     except BaseException:
         fh.close()
         with contextlib.suppress(FileNotFoundError):

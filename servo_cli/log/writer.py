@@ -54,7 +54,7 @@ from servo_cli.log.records import (
     message_index_prefix,
 )
 from servo_cli.common.errors import named_os_error
-from servo_cli.common import storage
+from servo_cli.common import publish, storage
 from servo_cli.common.tempfiles import create_temp
 from servo_cli.log.schema import CDR_ENCAPSULATION_LE, MESSAGE_ENCODING, MessageSchema
 
@@ -315,7 +315,7 @@ class LogWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
             self._file.close()
-            os.replace(self._tmp_path, self._staging.local)
+            publish.finish_local(self._tmp_path, self._staging.local)
             self._staging.commit()
         except OSError as err:
             self.abort()
