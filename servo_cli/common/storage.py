@@ -45,6 +45,9 @@ __all__ = ["READ_BLOCK", "READ_CACHE", "Staging", "check_remote_output", "exists
 #: fsspec's cache for remote logs (``cache_type``), and its block (read-ahead) size in bytes.
 READ_CACHE = "readahead"
 READ_BLOCK = 4 << 20
+#: Environment variable: the part size of S3 multipart uploads in MiB (at least 5; default
+#: s3fs's, 50 MiB: a file of twice the part size or more is uploaded in parts).
+UPLOAD_PART_ENV = "SERVO_UIO_UPLOAD_PART_MIB"
 #: Read-only protocols (no output there).
 READ_ONLY = ("http", "https")
 CLOUD_HINT = 'pip install "servo-uio[cloud]" (s3fs; gcsfs for gs://, adlfs for az://)'
@@ -329,42 +332,49 @@ def _upload(fs, local: str, inner: str, *, create: bool) -> None:
     import asyncio
     import time
 
-    started = time.time()
+    before = _upload_ids(fs, inner)  # others' incomplete uploads of this key are not ours to abort
     # on s3fs's own loop, so that an interrupt can cancel the upload (fsspec's sync wrapper
     # would leave it running in its I/O thread) before its multipart upload is aborted
+    part = os.environ.get(UPLOAD_PART_ENV, "").strip()
+    extra = {"chunksize": max(5, int(part)) << 20} if part.isdigit() else {}
     fut = asyncio.run_coroutine_threadsafe(
-        fs._put_file(local, inner, mode="create" if create else "overwrite"), fs.loop)
+        fs._put_file(local, inner, mode="create" if create else "overwrite", **extra), fs.loop)
     try:
         fut.result()
     except BaseException as exc:
         if not isinstance(exc, Exception):  # interrupted: s3fs aborts only on errors
             fut.cancel()
             time.sleep(0.2)
-            abort_uploads(fs, inner, since=started)
+            abort_uploads(fs, inner, keep=before)
         raise
     finally:
         fs.invalidate_cache(inner)
 
 
-def abort_uploads(fs, inner: str, *, since: float) -> int:
-    """Aborts the incomplete S3 multipart uploads of key ``inner`` begun at ``since`` (epoch
-    seconds) or later (this run's); returns how many."""
-    import datetime
-
+def _upload_ids(fs, inner: str) -> set[str] | None:
+    """The ids of the incomplete multipart uploads of key ``inner`` (None: unknown)."""
     bucket, _, key = inner.partition("/")
-    aborted = 0
     try:
         listing = fs.call_s3("list_multipart_uploads", Bucket=bucket, Prefix=key)
-        for up in listing.get("Uploads", []):
-            initiated = up.get("Initiated")
-            if up.get("Key") != key:
-                continue
-            if isinstance(initiated, datetime.datetime) and initiated.timestamp() < since - 5:
-                continue
-            fs.call_s3("abort_multipart_upload", Bucket=bucket, Key=key, UploadId=up["UploadId"])
+    except Exception:  # noqa: BLE001 - e.g. no s3:ListBucketMultipartUploads permission
+        return None
+    return {up["UploadId"] for up in listing.get("Uploads", []) if up.get("Key") == key}
+
+
+def abort_uploads(fs, inner: str, *, keep: set[str] | None) -> int:
+    """Aborts the incomplete S3 multipart uploads of key ``inner`` except those in ``keep``
+    (there before this run's upload began; ``None``: unknown, then none is aborted: they may
+    be another writer's); returns how many."""
+    if keep is None:
+        return 0
+    bucket, _, key = inner.partition("/")
+    aborted = 0
+    for upload_id in (_upload_ids(fs, inner) or set()) - keep:
+        try:
+            fs.call_s3("abort_multipart_upload", Bucket=bucket, Key=key, UploadId=upload_id)
             aborted += 1
-    except Exception:  # noqa: BLE001 - best effort while exiting
-        pass
+        except Exception:  # noqa: BLE001 - best effort while exiting
+            pass
     return aborted
 
 
