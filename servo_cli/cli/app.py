@@ -55,10 +55,18 @@ cli.add_command(identify_command, name="identify")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: runs the CLI, turning known failures into one line and exit status 1."""
+    """Entry point: runs the CLI, turning known failures into one line and exit status 1
+    (130 on Ctrl-C, 143 on SIGTERM: docs/errors.md, "Interrupts")."""
+    previous = interrupts.install()  # SIGTERM unwinds like Ctrl-C: staging files removed, uploads aborted
+    try:
+        return _main(argv)
+    finally:
+        interrupts.restore(previous)
+
+
+def _main(argv: list[str] | None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
-    interrupts.install()  # SIGTERM unwinds like Ctrl-C: staging files removed, uploads aborted
     try:
         with log_damage_warnings():  # a truncated log: one warning line, then go on
             # not cli.main(): it turns Ctrl-C into click's "Aborted." (exit 1)

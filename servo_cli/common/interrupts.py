@@ -38,12 +38,22 @@ def _raise_terminated(signum, frame) -> None:
     raise Terminated()
 
 
-def install() -> None:
-    """In the main thread of the client: SIGTERM raises :class:`Terminated`."""
+def install():
+    """In the main thread of the client: SIGTERM raises :class:`Terminated`. Returns the
+    previous handler (for :func:`restore`), or None when not in the main thread."""
     try:
-        signal.signal(signal.SIGTERM, _raise_terminated)
+        return signal.signal(signal.SIGTERM, _raise_terminated)
     except ValueError:  # pragma: no cover - not the main thread (embedded use)
-        pass
+        return None
+
+
+def restore(previous) -> None:
+    """Puts back the SIGTERM handler :func:`install` replaced."""
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except ValueError:  # pragma: no cover
+            pass
 
 
 def exit_status(exc: BaseException) -> int:
