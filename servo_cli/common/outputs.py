@@ -3,9 +3,11 @@
 - :func:`check_output`, before any work: never the input file, not a folder, the folder
   exists, and an existing file only with ``--force``.
 - Every output is written to a temporary file ``.NAME.PID.RANDOM.tmp`` in the target folder
-  and renamed over ``NAME`` only when complete (``os.replace``, atomic on one file system), so
-  a run that fails or is killed leaves either no ``NAME`` or the previous one untouched. The
-  writer holds an exclusive ``flock`` on its temporary file while it writes.
+  and given the name ``NAME`` only when complete (:func:`servo_cli.common.publish.finish_local`:
+  created exclusively unless the check was made with ``force``, else ``os.replace``; atomic on
+  one file system), so a run that fails or is killed leaves either no ``NAME`` or the previous
+  one untouched, and a ``NAME`` another run created meanwhile is never replaced. The writer
+  holds an exclusive ``flock`` on its temporary file while it writes.
 - A run killed by SIGKILL (or a power cut) cannot remove its temporary file. The next run
   that writes the same ``NAME`` removes such stale files: those whose PID is not a running
   process on this machine and whose lock nobody holds (:func:`remove_stale_temps`).

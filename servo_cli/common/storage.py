@@ -18,7 +18,9 @@
   file next to it and renamed when complete (as :func:`servo_cli.common.outputs.atomic_file`);
   a remote one is written to a local temporary file and uploaded when complete, so an object
   appears whole or not at all (object stores make an upload visible only once it has ended),
-  and a failure leaves nothing in the store.
+  and a failure leaves nothing in the store. Without ``--force`` the upload is conditional
+  (S3: ``If-None-Match: *``; :mod:`servo_cli.common.publish`), and an interrupt aborts a
+  multipart upload.
 - :func:`expand` expands glob patterns on any filesystem (``'s3://bucket/runs/2026-*/*.mcap'``).
 """
 from __future__ import annotations
