@@ -14,6 +14,7 @@ from servo_cli.log.channel import ChannelInfo
 from servo_cli.log.damage import LogDamage, LogDamageWarning, damage_handler
 from servo_cli.log.decode import FixedLayoutCdrDecoder, PayloadDecoder
 from servo_cli.log.errors import LogFormatError, UnsupportedChannelError
+from servo_cli.log.limits import DecompressionLimits
 from servo_cli.log.reader import TIME_KEY, LogReader, LogStatistics
 from servo_cli.log.schema import MessageSchema, parse_ros2msg
 from servo_cli.log.writer import DEFAULT_CHUNK_SIZE, LogWriter
@@ -22,6 +23,7 @@ __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "TIME_KEY",
     "ChannelInfo",
+    "DecompressionLimits",
     "LogDamage",
     "LogDamageWarning",
     "FixedLayoutCdrDecoder",

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import zstandard
 
-__all__ = ["COMPRESSIONS", "make_compressor", "make_decompressor"]
+__all__ = ["COMPRESSIONS", "DecompressionLimitError", "make_compressor", "make_decompressor"]
 
 #: The chunk compressions this package can write and read.
 COMPRESSIONS = ("zstd", "lz4", "")
@@ -57,27 +57,87 @@ def make_compressor(compression: str, level: int | None = None) -> Callable[[mem
     raise ValueError(f"unknown chunk compression {compression!r}; expected one of {COMPRESSIONS}")
 
 
+class DecompressionLimitError(ValueError):
+    """A chunk refused before (or while) it is decompressed: its claimed or declared size is
+    above a limit (the reader adds the file name and the chunk's offset)."""
+
+
+def _zstd_declared(data: bytes | memoryview) -> int:
+    """The content size the first zstd frame header declares, or -1 when it does not say."""
+    try:
+        return zstandard.frame_content_size(data)
+    except zstandard.ZstdError:
+        raise DecompressionLimitError("not a zstd frame (bad frame header)") from None
+
+
 def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], bytes]:
     """``decompress(data, uncompressed_size) -> bytes`` for a compression name (thread-safe).
+
+    Never produces, nor allocates for, more than ``uncompressed_size`` bytes (the Chunk
+    record's claim, which the reader has checked against its limits, :mod:`servo_cli.log.limits`):
+    a frame header declaring more is refused before anything is allocated (python-zstandard and
+    lz4 would otherwise allocate what the header declares), and a frame that does not declare its
+    size is decompressed with the claim as a hard cap on its output.
 
     Raises
     ------
     ValueError
         For an unknown compression name (the reader reports it as a format error).
+    DecompressionLimitError
+        For a frame declaring more than the claim, or decompressing past it.
     """
     if compression == "zstd":
         local = threading.local()
 
         def decompress(data: bytes | memoryview, size: int) -> bytes:
+            declared = _zstd_declared(data)
+            if declared > size:
+                raise DecompressionLimitError(
+                    f"its zstd frame declares {declared} bytes, more than the chunk's "
+                    f"uncompressed_size {size}"
+                )
             dctx = getattr(local, "dctx", None)
             if dctx is None:
                 dctx = local.dctx = zstandard.ZstdDecompressor()
-            return dctx.decompress(data, max_output_size=size)
+            # a declared size (<= size, checked) is what zstandard allocates; an undeclared one
+            # allocates max_output_size and fails if the frame does not fit
+            try:
+                return dctx.decompress(data, max_output_size=size)
+            except zstandard.ZstdError as err:
+                if declared < 0 and "did not decompress full frame" in str(err):
+                    raise DecompressionLimitError(
+                        f"its zstd frame decompresses past the chunk's uncompressed_size {size} "
+                        "(or is cut)"
+                    ) from None
+                raise
 
         return decompress
     if compression == "lz4":
         frame = _lz4_frame()
-        return lambda data, size: frame.decompress(data)
+
+        def decompress_lz4(data: bytes | memoryview, size: int) -> bytes:
+            try:
+                declared = frame.get_frame_info(data)["content_size"]  # 0: not stored
+            except RuntimeError:
+                raise DecompressionLimitError("not an lz4 frame (bad frame header)") from None
+            if declared > size:
+                raise DecompressionLimitError(
+                    f"its lz4 frame declares {declared} bytes, more than the chunk's "
+                    f"uncompressed_size {size}"
+                )
+            dctx = frame.LZ4FrameDecompressor()
+            out = dctx.decompress(data, max_length=size + 1)  # one byte more: detects "past"
+            if len(out) > size:
+                raise DecompressionLimitError(
+                    f"its lz4 frame decompresses past the chunk's uncompressed_size {size}"
+                )
+            if not dctx.eof:
+                raise DecompressionLimitError(
+                    f"its lz4 frame is cut (ends after {len(out)} of {size} bytes)"
+                )
+            return out
+
+        return decompress_lz4
     if compression == "":
         return lambda data, size: data
     raise ValueError(f"unknown chunk compression {compression!r}")

@@ -22,10 +22,11 @@ import numpy as np
 
 from servo_cli.common import storage
 from servo_cli.common.errors import named_os_error
-from servo_cli.log.compression import make_decompressor
+from servo_cli.log.compression import DecompressionLimitError, make_decompressor
 from servo_cli.log.damage import LogDamage
 from servo_cli.log.errors import LogFormatError
 from servo_cli.log.gather import gather
+from servo_cli.log.limits import MAX_CHUNK_BYTES_ENV, DecompressionLimits
 from servo_cli.log.records import (
     FOOTER_SIZE,
     MAGIC,
@@ -94,10 +95,18 @@ class McapFile:
         complete file is malformed.
     """
 
-    def __init__(self, path: str, *, validate_crc: bool = True, part: int = 0) -> None:
+    def __init__(
+        self,
+        path: str,
+        *,
+        validate_crc: bool = True,
+        part: int = 0,
+        limits: DecompressionLimits | None = None,
+    ) -> None:
         self.path = path
         self.part = part
         self.validate_crc = validate_crc
+        self.limits = DecompressionLimits.from_env() if limits is None else limits
         self._lock = threading.Lock()
         self._decompressors: dict[str, object] = {}
         self.segments: list[Segment] = []
@@ -165,6 +174,14 @@ class McapFile:
         """The uncompressed records of a segment and the CRC to check them against with
         :meth:`check_crc` (0: none): :meth:`load` in two steps, so that a prefetch thread can
         decompress while the consumer checks."""
+        if segment.is_chunk:
+            # before reading it: a chunk's records are at most about its uncompressed size
+            most = self.limits.max_chunk_bytes
+            if segment.length > most + (most >> 6) + (1 << 20):
+                raise self.fail(
+                    f"Chunk at offset {segment.offset}: the record is {segment.length} bytes, "
+                    f"above the limit of {most} for a chunk ({MAX_CHUNK_BYTES_ENV})"
+                )
         raw = self.read_at(
             segment.offset, segment.length, "Chunk record" if segment.is_chunk else "records"
         )
@@ -201,6 +218,14 @@ class McapFile:
         return head
 
     def _decompress(self, segment: Segment, head: ChunkHeader, body: memoryview) -> bytes:
+        refusal = self.limits.refusal(head.uncompressed_size, head.compressed_size, head.compression)
+        if refusal is not None:
+            raise self.fail(f"Chunk at offset {segment.offset}: refused: {refusal}")
+        if head.compression == "" and head.compressed_size != head.uncompressed_size:
+            raise self.fail(
+                f"Chunk at offset {segment.offset}: uncompressed, but its records length "
+                f"{head.compressed_size} is not its uncompressed_size {head.uncompressed_size}"
+            )
         decompress = self._decompressors.get(head.compression)
         if decompress is None:
             try:
@@ -211,6 +236,13 @@ class McapFile:
                 raise self.fail(f"Chunk at offset {segment.offset}: {err}") from None
         try:
             records = decompress(body, head.uncompressed_size)
+        except DecompressionLimitError as err:
+            raise self.fail(f"Chunk at offset {segment.offset}: refused: {err}") from None
+        except MemoryError:
+            raise self.fail(
+                f"Chunk at offset {segment.offset}: out of memory decompressing "
+                f"{head.uncompressed_size} bytes (lower {MAX_CHUNK_BYTES_ENV})"
+            ) from None
         except Exception as err:  # zstd/lz4 errors have library-specific types
             raise self.fail(
                 f"Chunk at offset {segment.offset}: {head.compression} decompression failed: {err}"

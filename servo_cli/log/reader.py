@@ -28,6 +28,7 @@ from servo_cli.log.damage import LogDamage, report_damage
 from servo_cli.log.decode import DecoderFactory, PayloadDecoder, RawPayloadDecoder, decoder_for
 from servo_cli.log.errors import FieldError, LogFormatError, UnsupportedChannelError, one_line
 from servo_cli.log.gather import gather
+from servo_cli.log.limits import DecompressionLimits
 from servo_cli.log.mcapfile import McapFile, Segment
 from servo_cli.log.merge import TimeMerge
 from servo_cli.log.records import RECORD_PREFIX, Opcode, RecordError, StatisticsRecord
@@ -90,6 +91,9 @@ class LogReader:
         decoded (at most ``LOAD_AHEAD + 1`` chunks in memory). Default: when this process's task
         may use two cores or more (:func:`servo_cli.common.parallel.task_cores`: a local pool of
         as many workers as cores runs each reader in one thread).
+    limits : DecompressionLimits, optional
+        The largest chunk and compression ratio accepted (:mod:`servo_cli.log.limits`); default
+        from the environment (``SERVO_UIO_MAX_CHUNK_BYTES``, ``SERVO_UIO_MAX_CHUNK_RATIO``).
 
     Raises
     ------
@@ -112,6 +116,7 @@ class LogReader:
         validate_crc: bool = True,
         decoder_factories: Sequence[DecoderFactory] = (),
         prefetch: bool | None = None,
+        limits: DecompressionLimits | None = None,
     ) -> None:
         self.path = os.fspath(path)
         self.validate_crc = validate_crc
@@ -120,7 +125,7 @@ class LogReader:
         self._files: list[McapFile] = []
         try:
             for part, name in enumerate(log_files(self.path)):
-                self._files.append(McapFile(name, validate_crc=validate_crc, part=part))
+                self._files.append(McapFile(name, validate_crc=validate_crc, part=part, limits=limits))
             self._entries = self._merge_channels()
             self.header = self._files[0].header
             if self.damage is not None:
