@@ -105,10 +105,11 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
                 return dctx.decompress(data, max_output_size=size)
             except zstandard.ZstdError as err:
                 if declared < 0 and "did not decompress full frame" in str(err):
-                    raise DecompressionLimitError(
-                        f"its zstd frame decompresses past the chunk's uncompressed_size {size} "
-                        "(or is cut)"
-                    ) from None
+                    # past the cap, or cut short: a streaming read of at most size + 1 bytes says
+                    if len(dctx.stream_reader(data).read(size + 1)) > size:
+                        raise DecompressionLimitError(
+                            f"its zstd frame decompresses past the chunk's uncompressed_size {size}"
+                        ) from None
                 raise
 
         return decompress
@@ -131,10 +132,8 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
                 raise DecompressionLimitError(
                     f"its lz4 frame decompresses past the chunk's uncompressed_size {size}"
                 )
-            if not dctx.eof:
-                raise DecompressionLimitError(
-                    f"its lz4 frame is cut (ends after {len(out)} of {size} bytes)"
-                )
+            if not dctx.eof:  # corrupt, not a limit: reported as a failed decompression
+                raise ValueError(f"the frame is cut (ends after {len(out)} of {size} bytes)")
             return out
 
         return decompress_lz4
