@@ -7,7 +7,7 @@ at most :data:`RATIO_FREE_BYTES` are exempt from the ratio: their memory is negl
 decompressors (:mod:`servo_cli.log.compression`) then never produce more than the claim.
 
 Both are set by environment variables, read when a file is opened (docs/log-format.md):
-``SERVO_UIO_MAX_CHUNK_BYTES`` (default 256 MiB) and ``SERVO_UIO_MAX_CHUNK_RATIO`` (default 1000),
+``SERVO_UIO_MAX_CHUNK_BYTES`` (default 64 MiB) and ``SERVO_UIO_MAX_CHUNK_RATIO`` (default 1000),
 or per reader with ``LogReader(..., limits=DecompressionLimits(...))``.
 """
 
@@ -30,8 +30,10 @@ __all__ = [
 MAX_CHUNK_BYTES_ENV = "SERVO_UIO_MAX_CHUNK_BYTES"
 MAX_RATIO_ENV = "SERVO_UIO_MAX_CHUNK_RATIO"
 #: Largest uncompressed chunk read (this package writes chunks of about 2 MiB; the official
-#: writers' defaults are 1 to 4 MiB).
-DEFAULT_MAX_CHUNK_BYTES = 256 << 20
+#: writers' defaults are 1 to 4 MiB). 64 MiB: walking a chunk without a MessageIndex costs up to
+#: about 6 times its size when its records are tiny (468 MB peak for 64 MiB of 9-byte records),
+#: so a chunk at the limit stays under 500 MB (docs/errors.md, "Decompression bombs").
+DEFAULT_MAX_CHUNK_BYTES = 64 << 20
 #: Largest uncompressed/compressed size of a chunk. This project's logs: 1.75 to 4.2 (zstd level
 #: 1, a 1 min drive-10khz log); messages of constant zero payloads: 11 (zstd 1), 14 (zstd 19), 4
 #: (lz4); a chunk of zeros: about 30000 with zstd, 255 with lz4 (docs/errors.md, "Decompression

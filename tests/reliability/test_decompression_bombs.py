@@ -88,7 +88,7 @@ def bombs(tmp_path_factory):
         # a frame without its size: 512 MiB of zeros from a claim of 1000
         "zstd_undeclared": ("zstd", z_undeclared, 1000),
         # a claim under the size limit, at a ratio of zeros (about 30000)
-        "zstd_ratio": ("zstd", z_undeclared, 200 << 20),
+        "zstd_ratio": ("zstd", z_undeclared, 60 << 20),
         "lz4_undeclared": ("lz4", l_undeclared, 1000),
         "lz4_declares_3gib": ("lz4", l_declares, 1000),
         "lz4_3gib_claimed": ("lz4", l_undeclared, 3 * GIB),
@@ -123,7 +123,7 @@ def measured(*args) -> dict:
 
 EXPECTED = {
     "zstd_declares_3gib": "its zstd frame declares 3221225472 bytes, more than the chunk's uncompressed_size 1000",
-    "zstd_3gib_zeros": "uncompressed_size 3221225472 bytes is above the limit of 268435456 (SERVO_UIO_MAX_CHUNK_BYTES)",
+    "zstd_3gib_zeros": "uncompressed_size 3221225472 bytes is above the limit of 67108864 (SERVO_UIO_MAX_CHUNK_BYTES)",
     "zstd_undeclared": "its zstd frame decompresses past the chunk's uncompressed_size 1000",
     "zstd_ratio": "is above the limit of 1000 (SERVO_UIO_MAX_CHUNK_RATIO)",
     "lz4_undeclared": "its lz4 frame decompresses past the chunk's uncompressed_size 1000",
