@@ -206,3 +206,36 @@ def test_decompressors_never_exceed_the_claim():
         lz(undeclared, 49_999)
     with pytest.raises(DecompressionLimitError, match="declares 50000 bytes"):
         lz(lz4.frame.compress(bytes(50_000), store_size=True), 100)
+
+
+@pytest.mark.parametrize("claim, problem", [
+    (3 * GIB, "refused: uncompressed_size 3221225472 bytes is above the limit of 67108864"),
+    (1000, r"refused: its zstd frame declares \d+ bytes, more than the chunk's uncompressed_size 1000"),
+])
+def test_the_read_ahead_thread_refuses_a_bomb_too(tmp_path, claim, problem):
+    """An indexed log (summary, MessageIndex): a chunk is first decompressed by the read-ahead
+    thread, whose refusal reaches the reader's caller as the same one-line error."""
+    import re
+
+    from reliability_helpers import cli
+
+    from servo_cli.log import LogFormatError, LogReader
+
+    path = tmp_path / "run.mcap"
+    assert cli("simulate", "--scenario", "drive-10khz", "--duration", "12", "-o", path, "-q").code == 0
+    with LogReader(path) as log:
+        drive = log.channel("/drive").id
+        chunks = [s for s in log._files[0].segments if drive in s.message_index_offsets]
+    assert sum(s.length for s in chunks) > 2 << 20  # more than two read-ahead batches of 1 MiB
+    victim = chunks[-1]
+    raw = bytearray(path.read_bytes())
+    at = victim.offset + 9 + 16  # prefix, start and end times: then uncompressed_size (u64)
+    assert int.from_bytes(raw[at : at + 8], "little") > 1000
+    raw[at : at + 8] = claim.to_bytes(8, "little")
+    path.write_bytes(bytes(raw))
+    with LogReader(path, prefetch=True) as log:
+        with pytest.raises(LogFormatError, match=rf"Chunk at offset {victim.offset}: {problem}"):
+            log.read_all(["/drive"])
+    run = cli("replay", path, "--estimator", "uio")
+    assert run.code == 1 and len(run.err.strip().splitlines()) == 1, run.err
+    assert re.search(rf"^error: {re.escape(str(path))}: Chunk at offset {victim.offset}: {problem}", run.err)
