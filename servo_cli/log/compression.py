@@ -66,8 +66,8 @@ def _zstd_declared(data: bytes | memoryview) -> int:
     """The content size the first zstd frame header declares, or -1 when it does not say."""
     try:
         return zstandard.frame_content_size(data)
-    except zstandard.ZstdError:
-        raise DecompressionLimitError("not a zstd frame (bad frame header)") from None
+    except zstandard.ZstdError:  # corrupt, not a limit: reported as a failed decompression
+        raise ValueError("not a zstd frame (bad frame header)") from None
 
 
 def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], bytes]:
@@ -90,6 +90,8 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
         local = threading.local()
 
         def decompress(data: bytes | memoryview, size: int) -> bytes:
+            if not size and not len(data):
+                return b""
             declared = _zstd_declared(data)
             if declared > size:
                 raise DecompressionLimitError(
@@ -117,10 +119,12 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
         frame = _lz4_frame()
 
         def decompress_lz4(data: bytes | memoryview, size: int) -> bytes:
+            if not size and not len(data):
+                return b""
             try:
                 declared = frame.get_frame_info(data)["content_size"]  # 0: not stored
-            except RuntimeError:
-                raise DecompressionLimitError("not an lz4 frame (bad frame header)") from None
+            except RuntimeError:  # corrupt: reported as a failed decompression
+                raise ValueError("not an lz4 frame (bad frame header)") from None
             if declared > size:
                 raise DecompressionLimitError(
                     f"its lz4 frame declares {declared} bytes, more than the chunk's "

@@ -195,8 +195,11 @@ def test_decompressors_never_exceed_the_claim():
     declared = zstandard.ZstdCompressor().compress(bytes(50_000))
     with pytest.raises(DecompressionLimitError, match="declares 50000 bytes"):
         z(declared, 49_999)
-    with pytest.raises(DecompressionLimitError, match="not a zstd frame"):
+    with pytest.raises(ValueError, match="not a zstd frame") as bad:
         z(b"not zstd at all", 10)
+    assert not isinstance(bad.value, DecompressionLimitError)  # corrupt, not refused
+    with pytest.raises(ValueError, match="not an lz4 frame"):
+        make_decompressor("lz4")(b"not lz4 at all", 10)
     with pytest.raises(zstandard.ZstdError):  # cut, not past the claim: a decompression failure
         z(frame[: len(frame) // 2], 50_000)
     lz = make_decompressor("lz4")
