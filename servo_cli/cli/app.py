@@ -19,6 +19,7 @@ from servo_cli.cli.replay import replay_command
 from servo_cli.cli.simulate import simulate
 from servo_cli.cli.sweep import sweep_command
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.redact import redact_text
 from servo_cli.log.errors import one_line
 
 
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             message = f"{names}: {exc.strerror}"
         else:
             message = str(exc)
-        click.echo(f"error: {one_line(message)}", err=True)
+        click.echo(f"error: {one_line(redact_text(message))}", err=True)  # no URL's secrets, one line
         return 1
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)

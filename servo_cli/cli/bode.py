@@ -6,6 +6,9 @@ import math
 import os
 
 import click
+
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display
 import numpy as np
 
 from servo_cli.tune.bode import ESTIMATORS, VELOCITIES, bode
@@ -81,14 +84,14 @@ def bode_command(scenario_name, a, b, k, p, L, sigma, smo_k, dt, tie, estimator,
 
         plot_bode(result, plot_path)
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(strict_json.dumps(result.as_dict()))
         return
     _print_table(result, params, dt, velocity, measured)
     if measured:
         _print_agreement(result, dt)
     for path in (output, plot_path):
         if path:
-            click.echo(f"wrote {path}")
+            click.echo(f"wrote {display(path)}")
 
 
 def _parameters(sc, tie: bool, **given) -> dict[str, float]:
@@ -132,7 +135,7 @@ def _write(result, path: str) -> None:
     """The result as JSON, or as CSV (one row per frequency and estimator), written atomically."""
     with atomic_file(path, "w") as f:
         if path.lower().endswith(".json"):
-            json.dump(result.as_dict(), f, indent=1)
+            f.write(strict_json.dumps(result.as_dict(), indent=1))
             f.write("\n")
             return
         rows = result.rows()

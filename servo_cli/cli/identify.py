@@ -6,6 +6,9 @@ import math
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display, escape, redact_text
+
 from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, window_options
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file, check_output
@@ -129,7 +132,7 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
 
 def _show(result, options, as_json: bool, output, plot_path) -> None:
     if as_json:
-        click.echo(json.dumps(identify_record(result, options)))
+        click.echo(strict_json.dumps(identify_record(result, options)))
     else:
         _print(result, output, plot_path, TimeWindow.of(options.start, options.end))
 
@@ -137,7 +140,7 @@ def _show(result, options, as_json: bool, output, plot_path) -> None:
 def _print(result, output, plot_path, window=None) -> None:
     runs = result.runs or [result.source]
     source = result.source if len(runs) == 1 else f"{len(runs)} runs ({', '.join(runs)})"
-    click.echo(f"{source}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
+    click.echo(f"{display(source)}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
                f"(dt = {result.dt:g} s, {_timing(result.timing)})")
     if window is not None:
         click.echo(f"window: {window.describe()} (seconds from the log's start; the filters start at its first sample)")
@@ -158,13 +161,13 @@ def _print(result, output, plot_path, window=None) -> None:
     click.echo(f"relative force error {100 * result.relative_force_error:.4g} %, residual rms "
                f"{result.residual_rms:.4g} N, condition {result.condition:.4g}")
     for v in result.validation:
-        click.echo(f"validation on {v.log}: relative force error {100 * v.relative_force_error:.4g} %, "
+        click.echo(f"validation on {display(v.log)}: relative force error {100 * v.relative_force_error:.4g} %, "
                    f"residual rms {v.residual_rms:.4g} N ({v.samples} samples)")
     for w in result.warnings:
         click.echo(f"warning: {w}")
     for path in (output, plot_path):
         if path is not None:
-            click.echo(f"wrote {path}")
+            click.echo(f"wrote {display(path)}")
 
 
 def _timing(timing: dict) -> str:
@@ -189,25 +192,25 @@ def _identify_many(paths, options, output, summary, force, parallel, as_json, qu
     if summary is not None:
         write_parameter_table(rows, summary)
     if as_json:
-        click.echo(json.dumps(rows))
+        click.echo(strict_json.dumps(rows))
     else:
         _print_many(rows, info)
         if summary is not None:
-            click.echo(f"wrote {summary}")
+            click.echo(f"wrote {display(summary)}")
     fail_if_any_failed(rows, as_json=as_json)
 
 
 def _print_many(rows, info) -> None:
     """One line per log: its parameters (value +- stderr) and fit, or its error."""
     click.echo(f"identified {len(rows)} logs: {info.describe()}")
-    width = max([len(r["source"]) for r in rows] + [3])
+    width = max([len(display(r["source"])) for r in rows] + [3])
     for r in rows:
         if r.get("error") is not None:
-            click.echo(f"{r['source']:<{width}} error: {r['error']}")
+            click.echo(f"{display(r['source']):<{width}} error: {escape(redact_text(r['error']))}")
             continue
         values = ", ".join(f"{name} {value:.6g} +- {r['stderr'][name]:.2g}" for name, value in r["parameters"].items())
-        click.echo(f"{r['source']:<{width}} {values}; relative force error "
+        click.echo(f"{display(r['source']):<{width}} {values}; relative force error "
                    f"{100 * r['fit']['relative_force_error']:.4g} %")
     for r in rows:
         if r.get("output"):
-            click.echo(f"wrote {r['output']}")
+            click.echo(f"wrote {display(r['output'])}")

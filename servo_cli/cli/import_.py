@@ -6,6 +6,8 @@ import os
 
 import click
 
+from servo_cli.common.redact import display, escape, redact_text
+
 from servo_cli.common import storage
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.parameters import check_values
@@ -171,11 +173,11 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
         options.update({key: value for key, value in csv_only.items() if value is not None})
         result = _in_context(file, import_csv, file, output, **options)
     for text in result.warnings:
-        click.echo(f"warning: {file}: {text}", err=True)
+        click.echo(f"warning: {display(file)}: {escape(redact_text(text))}", err=True)
     meta = result.metadata
     click.echo(
-        f"wrote {result.output}: {result.samples} samples at {1 / result.sample_time:g} Hz "
-        f"({result.duration:g} s) from {meta['source_file']}, voltage gain {meta['voltage_gain']}"
+        f"wrote {display(result.output)}: {result.samples} samples at {1 / result.sample_time:g} Hz "
+        f"({result.duration:g} s) from {display(meta['source_file'])}, voltage gain {meta['voltage_gain']}"
     )
     if result.window is not None:
         click.echo(f"window: {result.window['first']:g} s to {result.window['last']:g} s after the recording's first "

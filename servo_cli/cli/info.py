@@ -6,6 +6,9 @@ import os
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display, escape, redact_text
+
 from servo_cli.log import LogReader
 from servo_cli.log.damage import damage_message
 from servo_cli.log.info import summarize_log
@@ -48,32 +51,32 @@ def _print_json(s, checked) -> None:
     doc = s.as_dict()
     if checked is not None:
         doc["check"] = {"ok": s.damage is None, "messages": checked}
-    click.echo(json.dumps(doc))
+    click.echo(strict_json.dumps(doc))
 
 
 def _print_text(s) -> None:
-    click.echo(f"{s.path}")
+    click.echo(display(s.path))
     if s.files != [s.path]:
-        click.echo(f"rosbag2: {len(s.files)} files: {', '.join(os.path.basename(f) for f in s.files)}")
+        click.echo(f"rosbag2: {len(s.files)} files: {', '.join(display(os.path.basename(f)) for f in s.files)}")
     rate = f"{s.rate_hz:g} Hz" if s.rate_hz else "n/a"
     click.echo(f"duration {s.duration:.6g} s, rate {rate}, {s.chunks} chunks")
     click.echo(f"{'topic':<20} {'schema':<34} {'encoding':<9} {'messages':>10}")
     for t in s.topics:
         count = "?" if t.messages is None else str(t.messages)
-        click.echo(f"{t.topic:<20} {t.schema:<34} {t.encoding:<9} {count:>10}")
+        click.echo(f"{escape(t.topic):<20} {escape(t.schema):<34} {escape(t.encoding):<9} {count:>10}")
     if s.parameters:
         click.echo("parameters:")
         for key in sorted(s.parameters):
-            click.echo(f"  {key} = {s.parameters[key]}")
+            click.echo(f"  {escape(str(key))} = {escape(redact_text(str(s.parameters[key])))}")
     for name in (k for k in s.metadata if k != "servo_uio"):
-        click.echo(f"metadata {name}:")
+        click.echo(f"metadata {escape(name)}:")
         for key, value in sorted(s.metadata[name].items()):
-            click.echo(f"  {key} = {value}")
+            click.echo(f"  {escape(key)} = {escape(redact_text(value))}")
 
 
 def _print_check(s, checked) -> None:
     if s.damage is not None:
-        click.echo(f"damaged: {damage_message(s.path, s.damage)}")
+        click.echo(f"damaged: {escape(redact_text(damage_message(s.path, s.damage)))}")
     if checked is None:
         return
     if s.damage is not None:

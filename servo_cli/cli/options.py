@@ -62,6 +62,7 @@ def log_damage_warnings() -> Iterator[None]:
     ``warning: FILE: reason (lost N bytes, ...)``, once per file however often it is opened;
     the command goes on with what was recovered (see :mod:`servo_cli.log.damage`)."""
     from servo_cli.log.damage import damage_handler, damage_message
+    from servo_cli.common.redact import redact_text
     from servo_cli.log.errors import one_line
 
     seen: set[str] = set()
@@ -70,7 +71,7 @@ def log_damage_warnings() -> Iterator[None]:
         text = damage_message(path, damage)
         if text not in seen:
             seen.add(text)
-            click.echo(f"warning: {one_line(text)}", err=True)
+            click.echo(f"warning: {one_line(redact_text(text))}", err=True)
 
     with damage_handler(show):
         yield
@@ -93,5 +94,5 @@ def fail_if_any_failed(rows: Sequence[dict], *, as_json: bool) -> None:
 
     failed = [r for r in rows if r.get("error") is not None]
     if failed:
-        raise ServoCliError(f"{len(failed)} of {len(rows)} logs failed"
+        raise ServoCliError(f"{len(failed)} of {len(rows)} logs failed"  # (app.main redacts and escapes)
                             + (f" (first: {failed[0]['source']}: {failed[0]['error']})" if as_json else ""))

@@ -5,6 +5,8 @@ import os
 
 import click
 
+from servo_cli.common.redact import display
+
 from servo_cli.common.errors import ServoCliError
 from servo_cli.cli.options import window_options
 from servo_cli.common.outputs import atomic_file, check_output
@@ -71,4 +73,4 @@ def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_ga
     # written to a temporary file and renamed: an interrupted plot leaves no partial image
     with atomic_file(output) as fh, matplotlib.rc_context({"savefig.format": fmt}):
         kind = plot_log(log, fh, options)
-    click.echo(f"wrote {output} ({kind})")
+    click.echo(f"wrote {display(output)} ({kind})")

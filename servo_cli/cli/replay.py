@@ -5,6 +5,9 @@ import json
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display, escape, redact_text
+
 from servo_cli.common.model_file import read_model
 from servo_cli.replay.many import expand_logs, output_paths, replay_many
 from servo_cli.common.outputs import check_output
@@ -118,26 +121,28 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
     finally:
         bar.close()
     if result.assumed:
-        click.echo(f"{log}: assumed {_assumed(result.assumed)} (docs/replay.md: defaults)", err=True)
+        click.echo(f"{display(log)}: assumed {_assumed(result.assumed)} (docs/replay.md: defaults)", err=True)
+    if result.non_finite:
+        click.echo(f"warning: {escape(result.non_finite_message())}", err=True)
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(strict_json.dumps(result.as_dict()))
         return
     _print_result(result, t_min)
 
 
 def _print_result(result, t_min: float) -> None:
     """The printed summary of one replay."""
-    click.echo(f"{result.source}: {result.samples} samples at {result.rate_hz:.6g} Hz ({result.duration:.6g} s)")
+    click.echo(f"{display(result.source)}: {result.samples} samples at {result.rate_hz:.6g} Hz ({result.duration:.6g} s)")
     if result.window is not None:
         w = result.window
         click.echo(f"window: {w['first']:.6g} s to {w['last']:.6g} s from the log's start (the estimators start at "
                    f"{w['first']:.6g} s)")
-    click.echo(f"position {result.position}, voltage {result.voltage}")
+    click.echo(f"position {escape(result.position)}, voltage {escape(result.voltage)}")
     click.echo(f"estimators {', '.join(result.estimators)} (UIO from the {result.uio_form})")
     _print_timing_and_samples(result)
     _print_tables(result, t_min)
     if result.output:
-        click.echo(f"wrote {result.output}")
+        click.echo(f"wrote {display(result.output)}")
 
 
 def _print_timing_and_samples(result) -> None:
@@ -211,11 +216,11 @@ def _replay_many(paths, options, output, force, parallel, as_json, quiet, t_min,
     if summary is not None:
         write_summary(results, summary)
     if as_json:
-        click.echo(json.dumps(results))
+        click.echo(strict_json.dumps(results))
     else:
         _print_many(results, info, t_min)
         if summary is not None:
-            click.echo(f"wrote {summary}")
+            click.echo(f"wrote {display(summary)}")
     fail_if_any_failed(results, as_json=as_json)
 
 
@@ -223,8 +228,8 @@ def _many_row(r: dict, width: int, widths: dict[str, int], scored: bool) -> str:
     """One log's row of the many-logs table: its error, or counts, rate, gaps and the rms of
     each estimator (of F - F_hat when scored, else of F_hat; '-' when absent)."""
     if "error" in r:
-        return f"{r['source']:<{width}} error: {r['error']}"
-    line = f"{r['source']:<{width}} {r['samples']:>9} {r['rate_hz']:>10.6g} {r['duration']:>12.6g} {len(r['gaps']):>5}"
+        return f"{display(r['source']):<{width}} error: {escape(redact_text(r['error']))}"
+    line = f"{display(r['source']):<{width}} {r['samples']:>9} {r['rate_hz']:>10.6g} {r['duration']:>12.6g} {len(r['gaps']):>5}"
     table = r.get("metrics") if scored else r.get("estimate_stats")
     for n, w in widths.items():
         value = None if not table or n not in table else table[n]["rms"]
@@ -236,7 +241,7 @@ def _print_many(results, info, t_min):
     ok = [r for r in results if "error" not in r]
     names = list(dict.fromkeys(e for r in ok for e in r["estimators"]))
     scored = any(r.get("metrics") for r in ok)
-    width = max([len(r["source"]) for r in results] + [3])
+    width = max([len(display(r["source"])) for r in results] + [3])
     what = "rms(F-F_hat)" if scored else "rms(F_hat)"
     widths = {n: max(17, len(n) + len(what) + 1) for n in names}
     head = f"{'log':<{width}} {'samples':>9} {'rate [Hz]':>10} {'duration [s]':>12} {'gaps':>5}"
@@ -249,6 +254,6 @@ def _print_many(results, info, t_min):
         click.echo("(-: the log has no true F)")
     for r in ok:
         if r.get("output"):
-            click.echo(f"wrote {r['output']}")
+            click.echo(f"wrote {display(r['output'])}")
 
 

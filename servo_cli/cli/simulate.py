@@ -6,6 +6,9 @@ import os
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display
+
 from servo_cli.sim.metrics import Metrics
 from servo_cli.common.outputs import check_output
 from servo_cli.common.progress import Progress
@@ -114,11 +117,19 @@ def simulate(scenario_name, config_path, model_path, output, no_log, log_topics,
     finally:
         bar.close()
     metrics = result.metrics(t_min)
+    diverged = [n for n, m in metrics.estimators.items() if metrics.samples and not (m.rms == m.rms and m.max == m.max)]
+    if diverged:  # NaN metrics are reported as such (null in --json), never as an error of 0 (issue 21)
+        click.echo(f"warning: estimates are not finite (NaN or infinite: the estimator diverged; check the parameters) "
+                   f"for {', '.join(diverged)}: their metrics are NaN", err=True)
     if as_json:
-        click.echo(json.dumps({"output": None if path is None else os.fspath(path), "metrics": metrics.as_dict()}))
+        doc = {"output": None if path is None else os.fspath(path), "metrics": metrics.as_dict()}
+        if diverged:
+            doc["non_finite_estimates"] = {"estimators": diverged, "reason": "the estimates are not finite (NaN or "
+                                           "infinite: the estimator diverged): its metrics are null"}
+        click.echo(strict_json.dumps(doc))
         return
     click.echo(f"scenario {scenario.name}: {scenario.samples} samples at {1 / scenario.dt:g} Hz, "
                f"compensating with {scenario.estimator}")
     print_metrics(metrics)
     if path is not None:
-        click.echo(f"wrote {path}")
+        click.echo(f"wrote {display(path)}")

@@ -6,6 +6,9 @@ import math
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display
+
 from servo_cli.common.outputs import check_output
 from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
@@ -126,7 +129,7 @@ def sweep_command(log, scenario_name, config_path, params, duration, tie, estima
 
         plot_sweep(result, plot_path)
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(strict_json.dumps(result.as_dict()))
         return
     _print(result, output, plot_path)
 
@@ -221,9 +224,9 @@ def _print(result, output, plot_path) -> None:
     for rec in result.recommendations:
         _print_recommendation(result, rec)
     if output:
-        click.echo(f"wrote {output}")
+        click.echo(f"wrote {display(output)}")
     if plot_path:
-        click.echo(f"wrote {plot_path}")
+        click.echo(f"wrote {display(plot_path)}")
 
 
 def _print_header(result) -> None:

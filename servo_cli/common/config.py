@@ -23,8 +23,14 @@ def read_toml(path: str) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ServoCliError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ServoCliError(f"{path}: is a directory, not a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ServoCliError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # arrays or inline tables nested thousands deep (tomllib recurses)
+        raise ServoCliError(f"{path}: not a usable TOML file: arrays or tables nested too deep") from None
+    except (ValueError, OverflowError, MemoryError) as exc:  # e.g. an integer past Python's 4300 digits
+        raise ServoCliError(f"{path}: not a usable TOML file: {' '.join(str(exc).split())[:200]}") from None
 
 
 def load_config(path: str) -> dict[str, Any]:
@@ -40,7 +46,22 @@ def load_config(path: str) -> dict[str, Any]:
             for k, v in value.items():
                 if isinstance(v, dict):
                     raise ServoCliError(f"{path}: nested table [{key}.{k}] is not a parameter")
-                flat[k] = v
+                flat[k] = _checked(path, k, v)
         else:
-            flat[key] = value
+            flat[key] = _checked(path, key, value)
     return flat
+
+
+def _checked(path: str, key: str, value: Any) -> Any:
+    """A number as a float, finite and within the physical bounds of its parameter
+    (:data:`servo_cli.common.parameters.BOUNDS`); other values as they are (the scenario checks
+    their type)."""
+    from servo_cli.common.parameters import check_values, number
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, list):
+            raise ServoCliError(f"{path}: {key} is an array, not a parameter value")
+        return value
+    f = number(value, path, key)
+    check_values({key: f}, path)
+    return value if isinstance(value, int) and abs(value) < 2 ** 53 else f

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.redact import redact, redact_text
 from servo_cli.common.parallel import ParallelOptions, RunInfo, run_tasks
 
 #: A fleet job: ``fn(path, options, output)`` -> a row (dict).
@@ -47,7 +48,7 @@ def error_message(exc: BaseException) -> str:
 
 def error_row(path: str, exc: BaseException) -> dict:
     """The row of a log whose task failed."""
-    return {"source": path, "output": None, "error": " ".join(error_message(exc).split())}
+    return {"source": redact(path), "output": None, "error": redact_text(" ".join(error_message(exc).split()))}
 
 
 def run_one(task: FleetTask) -> dict:

@@ -22,7 +22,8 @@ Layout (docs/identify.md)::
 ``[plant]`` holds only names simulate knows; ``[identification]`` is descriptive (simulate
 ignores it, replay and import use ``a`` and ``b`` of ``[plant]``). Reading checks the keys:
 an unknown table, an unknown key in either table, a missing ``a`` or ``b``, or a plant value
-that is not a finite number is a one-line :class:`ServoCliError` naming the file.
+that is not a finite number or is out of its physical range (``servo_cli.common.parameters.BOUNDS``:
+``|a| <= 1e12``, ``0 < b <= 1e9``, ...) is a one-line :class:`ServoCliError` naming the file and key.
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ from typing import Any, Mapping
 from servo_cli.common.config import read_toml
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file
+from servo_cli.common.parameters import BOUNDS, in_bounds, number, rule_of
 
 PLANT_TABLE = "plant"
 INFO_TABLE = "identification"
@@ -76,13 +78,14 @@ def check_plant(plant: Mapping[str, Any], where: str) -> None:
     for key, value in plant.items():
         if key not in PLANT_KEYS:
             raise ServoCliError(f"{where}: unknown key {key!r} in [{PLANT_TABLE}] (allowed: {', '.join(PLANT_KEYS)})")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ServoCliError(f"{where}: [{PLANT_TABLE}] {key} = {value!r} is not a finite number")
+        f = number(value, where, f"[{PLANT_TABLE}] {key}")
+        if key == "b" and not f > 0:
+            raise ServoCliError(f"{where}: [{PLANT_TABLE}] b = {f!r} must be > 0 (a mass)")
+        if key in BOUNDS and not in_bounds(key, f):
+            raise ServoCliError(f"{where}: [{PLANT_TABLE}] {key} = {f!r} is out of range: must be {rule_of(key)}")
     for key in REQUIRED:
         if key not in plant:
             raise ServoCliError(f"{where}: missing key {key!r} in [{PLANT_TABLE}]")
-    if not plant["b"] > 0:
-        raise ServoCliError(f"{where}: [{PLANT_TABLE}] b = {plant['b']!r} must be > 0 (a mass)")
 
 
 def _value(v: Any) -> str:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Mapping, Sequence
 
+from servo_cli.common.redact import redact
 from servo_cli.common.fleet import run_fleet
 from servo_cli.common.parallel import ParallelOptions, RunInfo
 from servo_cli.common.storage import open_output
@@ -34,7 +35,7 @@ def identify_log(path: str, options: Any, output: str | None) -> dict:
     if output is not None:
         with open_output(output) as fh:
             fh.write(model_text(result).encode())
-    return {**identify_record(result, options), "source": path, "output": output, "start_time_ns": start}
+    return {**identify_record(result, options), "source": redact(path), "output": redact(output), "start_time_ns": start}
 
 
 def identify_record(result, options: Any) -> dict:

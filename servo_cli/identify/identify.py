@@ -25,6 +25,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from servo_cli.common.redact import redact
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
@@ -665,7 +666,7 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         excluded += [{**e, "log": run} if len(runs) > 1 else e for e in _excluded(replayed)]
     warnings += _bad_sample_warning(excluded)
     result = IdentifyResult(
-        source=path, friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
+        source=redact(path), friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
         interval95={n: unc.interval(n, v) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+from servo_cli.common.redact import base_name
 from servo_cli.common.model_file import INFO_TABLE, PLANT_TABLE, check_plant, model_toml
 
 _PER_DIRECTION = ("friction_viscous_positive", "friction_coulomb_positive", "friction_viscous_negative",
@@ -44,7 +45,7 @@ def identification_table(result) -> dict:
         if key in p:
             info[key] = p[key]
     info.update({
-        "source": os.path.basename(result.source),
+        "source": base_name(result.source),
         "k": result.k,
         "sample_time": result.dt,
         "min_speed": result.min_speed,
@@ -56,14 +57,14 @@ def identification_table(result) -> dict:
         "warnings": list(result.warnings),
     })
     if result.validation:
-        info["validation_logs"] = [os.path.basename(v.log) for v in result.validation]
+        info["validation_logs"] = [base_name(v.log) for v in result.validation]
         info["validation_relative_force_error"] = [v.relative_force_error for v in result.validation]
     if result.k_choice is not None:
         info["k_choice"] = result.k_choice.reason
     if result.timing:
         info["timing"] = result.timing.get("path", "fixed-dt")
     if result.runs and len(result.runs) > 1:
-        info["runs"] = [os.path.basename(r) for r in result.runs]
+        info["runs"] = [base_name(r) for r in result.runs]
     info["stderr"] = dict(result.stderr)
     if result.uncertainty is not None:
         info["systematic"] = dict(result.uncertainty.systematic)

@@ -57,6 +57,7 @@ import numpy as np
 from servo_cli.common import storage
 from servo_cli.common.errors import ServoCliError
 from servo_cli.log.errors import one_line
+from servo_cli.common.redact import base_name
 from servo_cli.common.parameters import check_sample_time, check_values
 from servo_cli.log import LogWriter, topics
 from servo_cli.log.window import TimeWindow
@@ -225,7 +226,7 @@ def import_metadata(
     meta = {
         "format_version": FORMAT_VERSION,
         "source": "import",
-        "source_file": os.path.basename(source_file),
+        "source_file": base_name(source_file),
         "source_signals": json.dumps(dict(signals), sort_keys=True),
         "source_start_time": repr(float(start_time)),
         "source_position_scale": repr(float(position_scale)),

@@ -5,6 +5,7 @@ import json
 import os
 from dataclasses import dataclass, field
 
+from servo_cli.common.redact import redact
 from servo_cli.log import LogDamage, LogReader, topics
 
 
@@ -52,7 +53,7 @@ class LogSummary:
 
     def as_dict(self) -> dict:
         return {
-            "path": self.path,
+            "path": redact(self.path),
             "duration": self.duration,
             "rate_hz": self.rate_hz,
             "start_ns": self.start_ns,

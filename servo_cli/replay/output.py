@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError, named_os_error
+from servo_cli.common.redact import base_name
 from servo_cli.common.storage import Staging
 from servo_cli.log import LogWriter, MessageSchema, topics
 from servo_cli.common.outputs import TempOutput
@@ -152,7 +153,7 @@ def replay_metadata(source: str, options_summary: dict) -> dict[str, str]:
     meta = {
         "format_version": "1",
         "source": "replay",
-        "source_file": os.path.basename(source),
+        "source_file": base_name(source),
         "position_topic": f"{INPUT_TOPIC}:position",
         "voltage_topic": f"{INPUT_TOPIC}:voltage",
         "position_scale": "1.0",

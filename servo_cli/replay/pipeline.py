@@ -37,7 +37,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
-from servo_cli.sim.metrics import sum_of_squares
+from servo_cli.common.redact import redact
+from servo_cli.sim.metrics import sum_of_squares, worse
 from servo_cli.replay.decoder import field_path_factory
 from servo_cli.log import LogReader, topics
 from servo_cli.log.window import TimeWindow
@@ -134,6 +135,17 @@ class ReplayResult:
     #: and last sample replayed, from the log's start) and "log_start_ns" (the log's start, its
     #: log_time); None for the whole log.
     window: dict | None = None
+    #: Estimates that are not finite (NaN or infinite: a diverged estimator), per estimator:
+    #: its statistics and metrics are then NaN (null in JSON), never a number (docs/errors.md).
+    non_finite: dict[str, int] = field(default_factory=dict)
+
+    def non_finite_message(self) -> str | None:
+        """One line naming the estimators whose estimates are not finite, else None."""
+        if not self.non_finite:
+            return None
+        what = ", ".join(f"{n} at {c} of {self.samples} samples" for n, c in self.non_finite.items())
+        return (f"{self.source}: estimates are not finite (NaN or infinite: the estimator diverged; check the "
+                f"parameters) for {what}: their statistics and metrics are NaN")
 
     def as_dict(self) -> dict:
         out = {
@@ -165,6 +177,8 @@ class ReplayResult:
         if self.metrics is not None:
             out["metrics"] = self.metrics
             out["truth"] = self.truth
+        if self.non_finite:
+            out["non_finite_estimates"] = {"samples": dict(self.non_finite), "reason": self.non_finite_message()}
         return out
 
 
@@ -375,8 +389,9 @@ class _Stats:
             a = self.acc[name]
             a[0] += float(x.sum())
             a[1] += sum_of_squares(x)
-            a[2] = min(a[2], float(x.min()))
-            a[3] = max(a[3], float(x.max()))
+            lo, hi = float(x.min()), float(x.max())
+            a[2] = lo if (lo != lo or lo < a[2]) else a[2]  # NaN wins (min/max would drop it)
+            a[3] = hi if (hi != hi or hi > a[3]) else a[3]
 
     def result(self):
         if self.n == 0:
@@ -400,7 +415,7 @@ class _Metrics:
         for name, f in estimates.items():
             e = truth - f if whole else truth[w] - f[w]
             self.sq[name] += sum_of_squares(e)
-            self.mx[name] = max(self.mx[name], float(np.max(np.abs(e))))
+            self.mx[name] = worse(self.mx[name], float(np.max(np.abs(e))))
 
     def result(self):
         if self.n == 0:
@@ -567,8 +582,8 @@ def _window(options: ReplayOptions, run: "_Run") -> dict | None:
 def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, keep: bool) -> ReplayResult:
     duration = (run.last_t - run.first_t) * 1e-9
     return ReplayResult(
-        source=path,
-        output=None if output is None else os.fspath(output),
+        source=redact(os.fspath(path)),  # a presigned URL's signature is no part of a summary
+        output=redact(None if output is None else os.fspath(output)),
         samples=run.samples,
         rate_hz=(run.samples - 1) / duration if duration > 0 else float("nan"),
         dt=float(setup.probe.dt),
@@ -590,6 +605,7 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         timing=_timing(setup, run),
         assumed=dict(setup.assumed),
         window=_window(options, run),
+        non_finite=dict(run.non_finite),
     )
 
 
@@ -641,6 +657,7 @@ class _Run:
         self.path_samples = {"fixed-dt": 0, "per-interval": 0}
         self.metrics = _Metrics(options.estimators, options.t_min) if has_truth else None
         self.stats = _Stats(options.estimators, options.t_min)
+        self.non_finite: dict[str, int] = {}
 
     def _reject(self, index: int, time: float, count: int, reason: str) -> None:
         last = self.rejected[-1] if self.rejected else None
@@ -701,6 +718,10 @@ class _Run:
         # --t-min counts from the estimators' start (the window's first sample)
         since = time if self.first_t == self.t0 else (t - self.first_t) * 1e-9
         self.stats.add(since, outputs)
+        for name, f in outputs.items():  # a diverged estimator: reported, never scored as 0 (issue 21)
+            bad = len(f) - int(np.count_nonzero(np.isfinite(f)))
+            if bad:
+                self.non_finite[name] = self.non_finite.get(name, 0) + bad
         if tr is not None:
             self.metrics.add(since, tr, outputs)
             blk["truth"] = tr

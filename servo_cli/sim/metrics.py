@@ -58,6 +58,12 @@ class Metrics:
         return out
 
 
+def worse(a: float, b: float) -> float:
+    """The larger of two errors, NaN if either is NaN: ``max(0.0, nan)`` is 0.0 in Python
+    (``nan > 0.0`` is false), which once reported an all-NaN run's error as 0 (issue 21)."""
+    return a if (a != a or a >= b) else b  # noqa: PLR0124 - a != a: NaN
+
+
 def _finite_or_none(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -110,10 +116,10 @@ class StreamingMetrics:
         for name in self.names:
             e = force - np.asarray(block[name])[w]
             self._sq[name] += sum_of_squares(e)
-            self._max[name] = max(self._max[name], float(np.max(np.abs(e))))
+            self._max[name] = worse(self._max[name], float(np.max(np.abs(e))))
         te = np.asarray(block["tracking_error"])[w]
         self._track_sq += sum_of_squares(te)
-        self._track_max = max(self._track_max, float(np.max(np.abs(te))))
+        self._track_max = worse(self._track_max, float(np.max(np.abs(te))))
 
     def result(self) -> Metrics:
         if self._n == 0:

@@ -109,6 +109,11 @@ class Scenario:
             raise ValueError("invalid parameter 'dt': must be finite and > 0")
         if self.samples < 1:
             raise ValueError("invalid parameter 'duration': must be at least one sample time dt")
+        from servo_cli.common.parameters import in_bounds, rule_of
+
+        for name in ("a", "b", "k", "p", "L", "sigma", "smo_k"):  # the physical bounds (docs/errors.md)
+            if math.isfinite(getattr(self, name)) and not in_bounds(name, getattr(self, name)):
+                raise ValueError(f"invalid parameter '{name}' = {getattr(self, name)!r}: must be {rule_of(name)}")
 
     def as_dict(self) -> dict[str, Any]:
         """All parameters as a plain dict (JSON-friendly: inf stays a float)."""
@@ -138,7 +143,7 @@ class Scenario:
                     changes[name] = int(value)
                 else:
                     changes[name] = float(value)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ValueError(f"invalid parameter '{key}': expected {_kind(current)}, got {value!r}") from None
         return dataclasses.replace(base, **changes)
 

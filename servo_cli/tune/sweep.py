@@ -24,6 +24,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import redact
 from servo_cli.tune import k_model as tuning
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.parallel import ParallelOptions, RunInfo, run_tasks
@@ -240,7 +242,7 @@ class SweepResult:
     def as_dict(self) -> dict:
         return _clean({
             "mode": self.spec.mode,
-            "source": self.source,
+            "source": redact(self.source),
             "grid": {n: {"values": list(g.values), "spacing": g.spacing, "text": g.text} for n, g in self.spec.grids.items()},
             "swept": self.spec.swept,
             "tied": self.spec.tied(),
@@ -263,7 +265,7 @@ class SweepResult:
             raise ServoCliError(f"{path}: unknown output type {ext or '(none)'!r}: use .csv or .json")
         with atomic_file(path, "w") as f:
             if ext == ".json":
-                json.dump(self.as_dict(), f, indent=1)
+                f.write(strict_json.dumps(self.as_dict(), indent=1))
                 f.write("\n")
             else:
                 rows = self.rows()
