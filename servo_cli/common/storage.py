@@ -93,6 +93,14 @@ def _named(exc: OSError, path: str) -> OSError:
     """A store's ``FileNotFoundError``/``PermissionError`` (whose text is often only the key or
     'Forbidden') as ``OSError(errno, reason, path)``: printed as ``PATH: reason (detail)``."""
     detail = " ".join(str(exc).split())
+    if not isinstance(exc, (FileNotFoundError, PermissionError)):
+        # any other store error (bad credentials: "The AWS Access Key Id you provided does not
+        # exist in our records", an expired token, ...): the text, naming the URL (issue 21)
+        code = exc.errno if isinstance(exc.errno, int) else errno.EIO
+        reason = " ".join((exc.strerror or "").split()) or detail or type(exc).__name__
+        if exc.strerror and detail and exc.strerror not in detail:
+            reason = f"{reason} ({detail})"
+        return OSError(code, reason, path)
     code, reason = (errno.ENOENT, "No such file or directory") if isinstance(exc, FileNotFoundError) else \
         (errno.EACCES, "Permission denied")
     if detail and detail not in (path, _fs_path(path)):
@@ -117,7 +125,7 @@ def open_input(path: str | os.PathLike[str], *, cache_type: str | None = None,
     fs, inner = _fs(text)
     try:
         return fs.open(inner, "rb", cache_type=cache_type or READ_CACHE, block_size=block_size or READ_BLOCK)
-    except (FileNotFoundError, PermissionError) as exc:
+    except OSError as exc:  # a store's error, bad credentials included: named
         raise _named(exc, text) from None
 
 
@@ -201,7 +209,10 @@ def _glob(pattern: str) -> list[str]:
             matches = [f"file://{p}" for p in matches]
     else:
         fs, inner = _fs(pattern)
-        found = fs.glob(inner, detail=True)
+        try:
+            found = fs.glob(inner, detail=True)
+        except OSError as exc:  # a listing refused (bad credentials, no permission): named
+            raise _named(exc, pattern) from None
         matches = sorted(fs.unstrip_protocol(p) for p, info in found.items() if info.get("type") == "file")
     if not matches:
         raise ServoCliError(f"{pattern}: no log matches the pattern")
@@ -238,7 +249,7 @@ def local_input(path: str | os.PathLike[str]) -> Iterator[str]:
         fs, inner = _fs(text)
         try:
             fs.get_file(inner, copy)
-        except (FileNotFoundError, PermissionError) as exc:
+        except OSError as exc:  # a store's error, bad credentials included: named
             raise _named(exc, text) from None
         try:
             yield copy
@@ -275,7 +286,7 @@ class Staging:
             fs, inner = _fs(self.target)
             fs.put_file(self.local, inner)
             fs.invalidate_cache(inner)
-        except (FileNotFoundError, PermissionError) as exc:
+        except OSError as exc:  # a store's error, bad credentials included: named
             raise _named(exc, self.target) from None
         finally:
             self._cleanup()

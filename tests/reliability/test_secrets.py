@@ -204,3 +204,77 @@ def test_missing_nasty_name_one_line_error(tmp_path):
     r = cli("replay", tmp_path / f"{NASTY}.mcap")
     assert r.code == 1
     assert r.err.count("\n") == 1 and "\x1b" not in r.err
+
+
+# ---------------------------------------------------------------------------------------------
+# bad credentials on S3 (moto enforcing signatures): the error names the URL
+
+@pytest.fixture(scope="module")
+def s3_auth(tmp_path_factory):
+    """A moto server (its own process) that checks signatures, holding fleet/runs/run.mcap;
+    yields a function that sets the environment to a given key and secret."""
+    pytest.importorskip("moto.server")
+    pytest.importorskip("s3fs")
+    boto3 = pytest.importorskip("boto3")
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    import s3fs
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    keys = ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY", "AWS_DEFAULT_REGION", "AWS_ENDPOINT_URL",
+            "AWS_SESSION_TOKEN", "AWS_PROFILE")
+    saved = {k: os.environ.get(k) for k in keys}
+    try:
+        for _ in range(300):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        endpoint = f"http://127.0.0.1:{port}"
+        log = drive_log(tmp_path_factory.mktemp("s3auth") / "run.mcap", 3000)
+        admin = boto3.client("s3", endpoint_url=endpoint, aws_access_key_id="testing",
+                             aws_secret_access_key="testing", region_name="us-east-1")
+        admin.create_bucket(Bucket="fleet")
+        admin.upload_file(str(log), "fleet", "runs/run.mcap")
+        urllib.request.urlopen(urllib.request.Request(f"{endpoint}/moto-api/reset-auth", data=b"0", method="POST",
+                                                      headers={"Content-Type": "text/plain"}))
+
+        def use(key: str, secret: str) -> None:
+            os.environ.update({"AWS_ACCESS_KEY_ID": key, "AWS_SECRET_ACCESS_KEY": secret,
+                               "AWS_DEFAULT_REGION": "us-east-1", "AWS_ENDPOINT_URL": endpoint})
+            os.environ.pop("AWS_SESSION_TOKEN", None)
+            os.environ.pop("AWS_PROFILE", None)
+            s3fs.S3FileSystem.clear_instance_cache()
+
+        yield use
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        s3fs.S3FileSystem.clear_instance_cache()
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+@pytest.mark.parametrize("command", ["info", "replay", "identify"])
+def test_s3_bad_credentials_name_the_url(s3_auth, command):
+    s3_auth("AKIANOSUCHKEY0000000", "hunter2-not-a-secret-key")
+    url = f"s3://fleet/runs/run.mcap?versionId={TOKEN}"
+    r = cli(command, url)
+    assert r.code == 1, (r.out, r.err)
+    assert r.err.startswith("error: s3://fleet/runs/run.mcap?<redacted>: "), r.err
+    assert r.err.count("\n") == 1 and "Traceback" not in r.err
+    _no_secret(r.out, r.err)
+    r = cli(command, "s3://fleet/runs/run.mcap")
+    assert r.code == 1 and r.err.startswith("error: s3://fleet/runs/run.mcap: "), r.err
