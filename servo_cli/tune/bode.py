@@ -31,6 +31,7 @@ import numpy as np
 
 from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.parameters import check_values
 
 ESTIMATORS = ("uio", "uio-position", "eso", "ndo", "smo")
 VELOCITIES = ("ideal", "difference")
@@ -186,6 +187,7 @@ def bode(params: Mapping[str, float], dt: float, frequencies: Sequence[float], *
     (default sigma/2: the SMO slides only while |F| < sigma).
     """
     params = {k: float(v) for k, v in params.items()}
+    check_values(params)  # finite and within the physical bounds (servo_cli.common.parameters)
     if velocity not in VELOCITIES:
         raise ServoCliError(f"unknown velocity {velocity!r}: choose ideal or difference")
     for name in estimators:
