@@ -199,6 +199,4 @@ def test_every_json_command_is_strict(log, tmp_path, unchecked):
     }
     for name, r in runs.items():
         assert r.out.strip(), (name, r.err)
-        _strict(r.out)
-        for word in ("NaN", "Infinity"):
-            assert word not in r.out, (name, r.out[:300])
+        _strict(r.out)  # refuses NaN, Infinity, -Infinity
