@@ -64,7 +64,7 @@ def number(value: object, where: str, key: str) -> float:
     """A TOML value as a float: a one-line error naming ``where`` and ``key`` for a boolean, a
     string, an integer too large for a double (401 digits) or a non-finite number."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ServoCliError(f"{where}: {key} = {_short(value)} is not a number")
+        raise ServoCliError(f"{where}: {key} = {_short(value)} is not a finite number")
     try:
         f = float(value)
     except OverflowError:

@@ -52,7 +52,7 @@ MODELS = [
     ("a = 1" + "0" * 5000 + "\nb = 1.0", ["not a usable TOML file"]),  # past Python's int digit limit
     ("a = " + "[" * 100_000 + "]" * 100_000 + "\nb = 1.0", ["nested too deep"]),
     ("a = -1.0\nb = " + "{x = " * 50_000 + "1" + "}" * 50_000, ["nested too deep"]),
-    ("a = \"-1\"\nb = 1.0", ["[plant] a", "not a number"]),
+    ("a = \"-1\"\nb = 1.0", ["[plant] a", "not a finite number"]),
 ]
 
 
