@@ -7,7 +7,7 @@ import math
 import click
 
 from servo_cli.common import strict_json
-from servo_cli.common.redact import display, escape, redact_text
+from servo_cli.common.redact import display, escape, redact, redact_text
 
 from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, window_options
 from servo_cli.common.errors import ServoCliError
@@ -139,7 +139,7 @@ def _show(result, options, as_json: bool, output, plot_path) -> None:
 
 def _print(result, output, plot_path, window=None) -> None:
     runs = result.runs or [result.source]
-    source = result.source if len(runs) == 1 else f"{len(runs)} runs ({', '.join(runs)})"
+    source = result.source if len(runs) == 1 else f"{len(runs)} runs ({', '.join(redact(r) for r in runs)})"
     click.echo(f"{display(source)}: {result.samples} samples, {result.samples_used} used in {result.blocks} blocks "
                f"(dt = {result.dt:g} s, {_timing(result.timing)})")
     if window is not None:
@@ -164,7 +164,7 @@ def _print(result, output, plot_path, window=None) -> None:
         click.echo(f"validation on {display(v.log)}: relative force error {100 * v.relative_force_error:.4g} %, "
                    f"residual rms {v.residual_rms:.4g} N ({v.samples} samples)")
     for w in result.warnings:
-        click.echo(f"warning: {w}")
+        click.echo(f"warning: {escape(redact_text(w))}")
     for path in (output, plot_path):
         if path is not None:
             click.echo(f"wrote {display(path)}")

@@ -233,7 +233,7 @@ def _print_header(result) -> None:
     """What was swept, what was set or tied, the metrics window and how it ran."""
     spec = result.spec
     tied = spec.tied()
-    where = f"scenario {result.source}" if spec.mode == "simulate" else f"replay of {result.source}"
+    where = f"scenario {result.source}" if spec.mode == "simulate" else f"replay of {display(result.source)}"
     settings = [f"{n}={_fmt(g.values[0])}" for n, g in spec.grids.items() if not g.swept]
     click.echo(f"sweep of {where} over {', '.join(spec.swept) or '(one point)'}: {len(result.points)} points"
                + (f"; set {', '.join(settings)}" if settings else "")
