@@ -1,8 +1,6 @@
 """The identified model as a model file (:mod:`servo_cli.common.model_file`) and as metadata."""
 from __future__ import annotations
 
-import os
-
 from servo_cli.common.redact import base_name
 from servo_cli.common.model_file import INFO_TABLE, PLANT_TABLE, check_plant, model_toml
 
@@ -78,7 +76,7 @@ def model_text(result) -> str:
     that is not finite: a log that does not identify the axis) is an error, never a file."""
     plant = plant_parameters(result)
     check_plant(plant, f"{result.source}: the identified model is not written")
-    header = (f"Axis model identified by servo-cli identify from {os.path.basename(result.source)}\n"
+    header = (f"Axis model identified by servo-cli identify from {base_name(result.source)}\n"
               f"(friction model {result.friction}{' + ripple' if result.ripple else ''}). [{PLANT_TABLE}]: "
               f"servo-cli simulate's parameter names\n(simulate --config, replay --model, import --model read "
               f"it); [{INFO_TABLE}]: the rest, and how it was fitted\n(simulate ignores it). See docs/identify.md.")

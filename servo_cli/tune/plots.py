@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from servo_cli.common.redact import display
 from servo_cli.sim.fig1 import _LABELS, _pyplot
 
 COLORS = {"uio": "tab:blue", "eso": "tab:orange", "ndo": "tab:green", "smo": "tab:red", "uio-position": "tab:purple"}
@@ -41,7 +42,7 @@ def plot_sweep(result, path: str | os.PathLike[str], *, dpi: int = 120) -> None:
     _format_sweep_axes(axes, result, xname)
     tied = spec.tied()
     tied_text = ("; tied: " + ", ".join(f"{n} = {e}" for n, e in tied.items())) if tied else ""
-    fig.suptitle(f"sweep of {result.source} over {', '.join(swept)}{tied_text} (t >= {spec.t_min:g} s)")
+    fig.suptitle(f"sweep of {display(result.source)} over {', '.join(swept)}{tied_text} (t >= {spec.t_min:g} s)")
     fig.tight_layout()
     _save(fig, path, dpi)
     plt.close(fig)
