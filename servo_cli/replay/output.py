@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError, named_os_error
-from servo_cli.common.redact import base_name
+from servo_cli.common.redact import base_name, redact_text
 from servo_cli.common.storage import Staging
 from servo_cli.log import LogWriter, MessageSchema, topics
 from servo_cli.common.outputs import TempOutput
@@ -169,4 +169,4 @@ def replay_metadata(source: str, options_summary: dict) -> dict[str, str]:
     for key in ("a", "b", "k", "p", "L", "sigma", "smo_k"):
         if params.get(key) is not None:
             meta[key] = repr(float(params[key]))
-    return meta
+    return {key: redact_text(value) for key, value in meta.items()}  # a URL in a model file's text too

@@ -278,3 +278,17 @@ def test_s3_bad_credentials_name_the_url(s3_auth, command):
     _no_secret(r.out, r.err)
     r = cli(command, "s3://fleet/runs/run.mcap")
     assert r.code == 1 and r.err.startswith("error: s3://fleet/runs/run.mcap: "), r.err
+
+
+def test_model_file_url_not_copied_into_the_output(tmp_path):
+    """A model file whose [identification] source is a presigned URL: replay -o records the
+    model's tables in the output's metadata, redacted."""
+    log = drive_log(tmp_path / "run.mcap", 3000)
+    model = tmp_path / "m.toml"
+    model.write_text(f'[plant]\na = -123.0\nb = 0.69\n\n[identification]\nsource = "https://h/run.mcap?{QUERY}"\n')
+    out = tmp_path / "est.mcap"
+    r = cli("replay", log, "--model", model, "--estimator", "uio", "-o", out, "-q", "--json")
+    assert r.code == 0, r.err
+    _no_secret(r.out, r.err, out.read_bytes().decode("latin-1"))
+    with LogReader(out) as reader:
+        assert "https://h/run.mcap?<redacted>" in reader.metadata["servo_uio"]["model"]
