@@ -6,6 +6,9 @@ import math
 
 import click
 
+from servo_cli.common import strict_json
+from servo_cli.common.redact import display
+
 from servo_cli.cli.options import check_distinct_outputs
 from servo_cli.common.outputs import check_output
 from servo_cli.common.parallel import ParallelOptions
@@ -128,7 +131,7 @@ def sweep_command(log, scenario_name, config_path, params, duration, tie, estima
 
         plot_sweep(result, plot_path)
     if as_json:
-        click.echo(json.dumps(result.as_dict()))
+        click.echo(strict_json.dumps(result.as_dict()))
         return
     _print(result, output, plot_path)
 
@@ -223,16 +226,16 @@ def _print(result, output, plot_path) -> None:
     for rec in result.recommendations:
         _print_recommendation(result, rec)
     if output:
-        click.echo(f"wrote {output}")
+        click.echo(f"wrote {display(output)}")
     if plot_path:
-        click.echo(f"wrote {plot_path}")
+        click.echo(f"wrote {display(plot_path)}")
 
 
 def _print_header(result) -> None:
     """What was swept, what was set or tied, the metrics window and how it ran."""
     spec = result.spec
     tied = spec.tied()
-    where = f"scenario {result.source}" if spec.mode == "simulate" else f"replay of {result.source}"
+    where = f"scenario {result.source}" if spec.mode == "simulate" else f"replay of {display(result.source)}"
     settings = [f"{n}={_fmt(g.values[0])}" for n, g in spec.grids.items() if not g.swept]
     click.echo(f"sweep of {where} over {', '.join(spec.swept) or '(one point)'}: {len(result.points)} points"
                + (f"; set {', '.join(settings)}" if settings else "")

@@ -17,6 +17,7 @@ from typing import Any, Callable, Sequence
 
 from servo_cli.common import publish
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.redact import redact, redact_text
 from servo_cli.common.parallel import ParallelOptions, RunInfo, run_tasks
 
 #: A fleet job: ``fn(path, options, output)`` -> a row (dict).
@@ -50,7 +51,7 @@ def error_message(exc: BaseException) -> str:
 
 def error_row(path: str, exc: BaseException) -> dict:
     """The row of a log whose task failed."""
-    return {"source": path, "output": None, "error": " ".join(error_message(exc).split())}
+    return {"source": redact(path), "output": None, "error": redact_text(" ".join(error_message(exc).split()))}
 
 
 def run_one(task: FleetTask) -> dict:

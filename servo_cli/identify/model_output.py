@@ -1,8 +1,7 @@
 """The identified model as a model file (:mod:`servo_cli.common.model_file`) and as metadata."""
 from __future__ import annotations
 
-import os
-
+from servo_cli.common.redact import base_name
 from servo_cli.common.model_file import INFO_TABLE, PLANT_TABLE, check_plant, model_toml
 
 _PER_DIRECTION = ("friction_viscous_positive", "friction_coulomb_positive", "friction_viscous_negative",
@@ -44,7 +43,7 @@ def identification_table(result) -> dict:
         if key in p:
             info[key] = p[key]
     info.update({
-        "source": os.path.basename(result.source),
+        "source": base_name(result.source),
         "k": result.k,
         "sample_time": result.dt,
         "min_speed": result.min_speed,
@@ -56,14 +55,14 @@ def identification_table(result) -> dict:
         "warnings": list(result.warnings),
     })
     if result.validation:
-        info["validation_logs"] = [os.path.basename(v.log) for v in result.validation]
+        info["validation_logs"] = [base_name(v.log) for v in result.validation]
         info["validation_relative_force_error"] = [v.relative_force_error for v in result.validation]
     if result.k_choice is not None:
         info["k_choice"] = result.k_choice.reason
     if result.timing:
         info["timing"] = result.timing.get("path", "fixed-dt")
     if result.runs and len(result.runs) > 1:
-        info["runs"] = [os.path.basename(r) for r in result.runs]
+        info["runs"] = [base_name(r) for r in result.runs]
     info["stderr"] = dict(result.stderr)
     if result.uncertainty is not None:
         info["systematic"] = dict(result.uncertainty.systematic)
@@ -77,7 +76,7 @@ def model_text(result) -> str:
     that is not finite: a log that does not identify the axis) is an error, never a file."""
     plant = plant_parameters(result)
     check_plant(plant, f"{result.source}: the identified model is not written")
-    header = (f"Axis model identified by servo-cli identify from {os.path.basename(result.source)}\n"
+    header = (f"Axis model identified by servo-cli identify from {base_name(result.source)}\n"
               f"(friction model {result.friction}{' + ripple' if result.ripple else ''}). [{PLANT_TABLE}]: "
               f"servo-cli simulate's parameter names\n(simulate --config, replay --model, import --model read "
               f"it); [{INFO_TABLE}]: the rest, and how it was fitted\n(simulate ignores it). See docs/identify.md.")
