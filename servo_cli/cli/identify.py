@@ -16,7 +16,7 @@ from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.identify.model_output import model_text
 from servo_cli.identify.models import FRICTION_MODELS
 from servo_cli.log.window import TimeWindow
-from servo_cli.replay.many import expand_logs, output_paths
+from servo_cli.replay.many import expand_logs, fill_pattern, output_paths
 
 
 @click.command(epilog="""\b
@@ -95,6 +95,8 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
                        as_json, quiet)
         return
     log, others = paths[0], tuple(paths[1:])
+    if output is not None:
+        output = fill_pattern(output, log)  # {stem}, {parent} for one log too
     for path in (output, plot_path):
         if path is not None:
             check_output(path, force=force, inputs=(*paths, *validate))

@@ -6,7 +6,7 @@ import json
 import click
 
 from servo_cli.common.model_file import read_model
-from servo_cli.replay.many import expand_logs, output_paths, replay_many
+from servo_cli.replay.many import expand_logs, fill_pattern, output_paths, replay_many
 from servo_cli.common.outputs import check_output
 from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
@@ -110,6 +110,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         return
     log = paths[0]
     if output is not None:
+        output = fill_pattern(output, log)  # {stem}, {parent} for one log too
         output_kind(output)
         check_output(output, force=force, inputs=(log,))
     bar = Progress(1000, "replay", enabled=not quiet and not as_json)

@@ -104,9 +104,7 @@ def check_output(path: str, *, force: bool, inputs: tuple[str, ...] = ()) -> Non
         storage.check_remote_output(path, force=force, inputs=inputs)
         return
     path = storage.local_path(path)  # a file:// URL is its local path
-    for src in inputs:
-        if storage.is_local(src) and os.path.exists(storage.local_path(src)) and storage.same_file(src, path):
-            raise ServoCliError(f"{path}: refusing to overwrite the input file")
+    storage.check_not_input(path, inputs)  # a bag's files, links, file:// and URL aliases
     if os.path.isdir(path):
         raise ServoCliError(f"{path}: is a directory")
     if os.path.exists(path) and not force:

@@ -39,7 +39,8 @@ from servo_cli.common.errors import OutputExistsError, ServoCliError
 from servo_cli.common.tempfiles import create_temp
 
 __all__ = ["READ_BLOCK", "READ_CACHE", "Staging", "check_remote_output", "exists", "expand", "is_local",
-           "local_path", "open_input", "open_output", "parent", "protocol", "same_file", "stem"]
+           "check_not_input", "input_conflict", "input_key", "inside", "local_path", "open_input", "open_output", "parent", "protocol", "safe_name", "same_file",
+           "stem"]
 
 #: fsspec's cache for remote logs (``cache_type``), and its block (read-ahead) size in bytes.
 READ_CACHE = "readahead"
@@ -132,35 +133,93 @@ def exists(path: str | os.PathLike[str]) -> bool:
     return fs.exists(inner)
 
 
+#: Schemes that name the same store: ``s3a://`` and ``s3n://`` (Hadoop's names) are ``s3://``,
+#: ``gcs://`` is ``gs://``, ``abfs://`` is ``az://`` (fsspec maps each to one filesystem).
+SCHEME_ALIASES = {"s3a": "s3", "s3n": "s3", "gcs": "gs", "abfs": "az", "adl": "az", "local": "file"}
+
+
+def _url_parts(url: str) -> tuple[str, str, str, str]:
+    """(scheme, bucket or host, path, query) of a URL. For a store (``s3://``, ``gs://``, ...)
+    the path is everything after the bucket, as fsspec reads it: ``#`` and ``?`` are characters
+    of an object key, not a fragment or a query; only ``http(s)://`` has queries (and fragments,
+    dropped)."""
+    proto = protocol(url) or ""
+    if proto in READ_ONLY:
+        parts = urlsplit(url)
+        return proto, parts.netloc, parts.path, parts.query
+    rest = url[len(proto) + 3:]
+    bucket, _, key = rest.partition("/")
+    return proto, bucket, "/" + key, ""
+
+
+def _url_name(url: str) -> tuple[str, str]:
+    """(file name, folder name) of a URL's object."""
+    path = _url_parts(url)[2]
+    return posixpath.basename(path), posixpath.basename(posixpath.dirname(path))
+
+
+_UNSAFE_NAME = re.compile(r"[\x00-\x1f\x7f/\\]")
+
+
+def safe_name(name: str) -> str:
+    """``name`` as one path component: each path separator (``/``, ``\\``) and control character
+    replaced by ``_``, and a name that is empty or only dots (``.``, ``..``) replaced by as many
+    ``_`` (at least one). What ``{stem}`` and ``{parent}`` are filled with (docs/scale.md)."""
+    name = _UNSAFE_NAME.sub("_", name)
+    if name.strip(".") == "":
+        name = "_" * max(1, len(name))
+    return name
+
+
 def stem(path: str | os.PathLike[str]) -> str:
-    """The file name without its extension: ``s3://b/runs/a.mcap`` -> ``a``."""
+    """The file name without its extension: ``s3://b/runs/a.mcap`` -> ``a``; a store's key is
+    read as fsspec reads it (``s3://b/runs/a#1.mcap`` -> ``a#1``), and the result is a safe
+    path component (:func:`safe_name`)."""
     text = os.fspath(path)
-    name = posixpath.basename(urlsplit(text).path) if protocol(text) else os.path.basename(text)
-    return os.path.splitext(name)[0]
+    name = _url_name(text)[0] if protocol(text) else os.path.basename(text.rstrip("/" + os.sep) or text)
+    return safe_name(os.path.splitext(name)[0])
 
 
 def parent(path: str | os.PathLike[str]) -> str:
-    """The name of the folder holding the file: ``s3://b/runs/2026-01-02/a.mcap`` -> ``2026-01-02``."""
+    """The name of the folder holding the file: ``s3://b/runs/2026-01-02/a.mcap`` ->
+    ``2026-01-02``; a safe path component (:func:`safe_name`: a key ``runs/../a.mcap`` gives
+    ``__``, not ``..``)."""
     text = os.fspath(path)
     if protocol(text):
-        return posixpath.basename(posixpath.dirname(urlsplit(text).path))
-    return os.path.basename(os.path.dirname(os.path.abspath(text)))
+        return safe_name(_url_name(text)[1])
+    return safe_name(os.path.basename(os.path.dirname(os.path.abspath(text))))
+
+
+def input_key(path: str | os.PathLike[str]) -> str:
+    """What a path or URL names, so that two names of one file compare equal: a local path (or a
+    ``file://`` URL) resolved through its links (``os.path.realpath``); a URL with its scheme's
+    alias (``s3a://`` -> ``s3://``, :data:`SCHEME_ALIASES`), and its key normalised (``a//b``,
+    ``a/./b``, ``a/x/../b`` and a trailing ``/``)."""
+    text = os.fspath(path)
+    local = local_path(text)
+    if local is not None:
+        return os.path.realpath(local)
+    return _normal_url(text)
 
 
 def same_file(a: str, b: str) -> bool:
-    """Whether two paths or URLs name the same file (local: after resolving links)."""
-    la, lb = local_path(a), local_path(b)
-    if la is not None and lb is not None:
-        return os.path.realpath(la) == os.path.realpath(lb)
-    if la is not None or lb is not None:
-        return False
-    return _normal_url(a) == _normal_url(b)
+    """Whether two paths or URLs name the same file (:func:`input_key`)."""
+    return input_key(a) == input_key(b)
+
+
+def inside(path: str, folder: str) -> bool:
+    """Whether ``path`` is ``folder`` or lies inside it (both by :func:`input_key`)."""
+    p, f = input_key(path), input_key(folder)
+    if p == f:
+        return True
+    return p.startswith(f.rstrip("/" + os.sep) + ("/" if "://" in f else os.sep))
 
 
 def _normal_url(url: str) -> str:
-    parts = urlsplit(url)
-    query = f"?{parts.query}" if parts.query else ""
-    return f"{parts.scheme.lower()}://{parts.netloc}{posixpath.normpath(parts.path or '/')}{query}"
+    proto, netloc, path, query = _url_parts(url)
+    proto = SCHEME_ALIASES.get(proto, proto)
+    query = f"?{query}" if query else ""
+    return f"{proto}://{netloc}{posixpath.normpath(path or '/').replace('//', '/')}{query}"
 
 
 def expand(patterns: Sequence[str]) -> list[str]:
@@ -178,8 +237,7 @@ def expand(patterns: Sequence[str]) -> list[str]:
         # http(s) has no listing (and "?" starts a query there): its URLs are kept as they are
         matches = _glob(arg) if _GLOB.search(arg) and protocol(arg) not in READ_ONLY else [arg]
         for path in matches:
-            local = local_path(path)
-            key = os.path.realpath(local) if local is not None else _normal_url(path)
+            key = input_key(path)
             if key not in seen:
                 seen.add(key)
                 out.append(path)
@@ -208,12 +266,39 @@ def _glob(pattern: str) -> list[str]:
     return matches
 
 
+def input_conflict(output: str, inputs: Sequence[str]) -> str | None:
+    """Why ``output`` would overwrite an input (one line naming both), or None. Every file a log
+    is read from counts: the file, or for a local directory (a rosbag2 bag: its
+    ``metadata.yaml`` and split files) everything inside it; names are compared by
+    :func:`input_key` (links resolved, ``s3a://`` = ``s3://``, ``file://`` = its path)."""
+    out_local = local_path(output) is not None
+    for src in inputs:
+        src = os.fspath(src)
+        local = local_path(src)
+        if (local is not None) != out_local:
+            continue
+        if local is not None and os.path.isdir(local):
+            if inside(output, src):
+                return f"{output}: refusing to write inside the input bag {src} (its files are the log's)"
+            continue
+        if same_file(src, output):
+            named = "" if src == output else f" {src}"
+            return f"{output}: refusing to overwrite the input file{named}"
+    return None
+
+
+def check_not_input(output: str, inputs: Sequence[str]) -> None:
+    """Raises :class:`ServoCliError` when ``output`` is an input (:func:`input_conflict`),
+    whatever ``--force`` says."""
+    problem = input_conflict(output, inputs)
+    if problem is not None:
+        raise ServoCliError(problem)
+
+
 def check_remote_output(path: str, *, force: bool, inputs: Sequence[str] = ()) -> None:
     """The output policy of :func:`servo_cli.common.outputs.check_output` for a URL: never an
     input, a writable filesystem, an existing object only with ``force``."""
-    for src in inputs:
-        if same_file(src, path):
-            raise ServoCliError(f"{path}: refusing to overwrite the input file")
+    check_not_input(path, inputs)
     if protocol(path) in READ_ONLY:
         raise ServoCliError(f"{path}: {protocol(path)}:// is read-only: write the output elsewhere")
     if path.endswith("/"):

@@ -8,11 +8,16 @@ Logs are paths or URLs (``s3://bucket/runs/*.mcap``: globs expanded on their fil
 :func:`servo_cli.common.storage.expand`); each worker reads its own log. With several logs an
 output is a pattern holding ``{stem}``, the log's file name without its extension, and
 optionally ``{parent}``, its folder's name: ``-o 'est/{stem}.csv'``,
-``-o 's3://bucket/est/day={parent}/{stem}.parquet'``.
+``-o 's3://bucket/est/day={parent}/{stem}.parquet'``. A pattern is a pattern for one log too
+(a glob that matches one log). The names are made safe path components
+(:func:`servo_cli.common.storage.safe_name`: separators and control characters become ``_``,
+a ``..`` folder ``__``) and the pattern is filled in one pass, so a ``{parent}`` inside a log's
+name stays text.
 """
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import replace
 from typing import Callable, Sequence
 
@@ -24,6 +29,14 @@ from servo_cli.common.parallel import ParallelOptions, RunInfo
 
 STEM = "{stem}"
 PARENT = "{parent}"
+_PLACEHOLDER = re.compile(r"\{(stem|parent)\}")
+
+
+def fill_pattern(pattern: str, log: str) -> str:
+    """``pattern`` with ``{stem}`` and ``{parent}`` of ``log`` (safe names), in one pass: what a
+    name holds is never substituted again."""
+    names = {"stem": storage.stem(log), "parent": storage.parent(log)}
+    return _PLACEHOLDER.sub(lambda m: names[m.group(1)], pattern)
 
 
 def expand_logs(args: Sequence[str]) -> list[str]:
@@ -49,7 +62,7 @@ def output_paths(pattern: str | None, logs: Sequence[str], *, force: bool) -> li
     if STEM not in pattern and len(logs) > 1:
         raise ServoCliError(f"-o {pattern}: with several logs, -o takes a pattern with {STEM} (the log's name "
                             f"without its extension), e.g. -o 'est/{STEM}.csv'")
-    outs = [pattern.replace(STEM, storage.stem(p)).replace(PARENT, storage.parent(p)) for p in logs]
+    outs = [fill_pattern(pattern, p) for p in logs]
     seen: dict[str, str] = {}
     for log, out in zip(logs, outs):
         key = _key(out)
