@@ -49,13 +49,17 @@ def log_files(path: str | os.PathLike[str]) -> list[str]:
     if not os.path.isdir(path):
         return [path]
     meta = os.path.join(path, METADATA_FILE)
+    root = os.path.realpath(path)
     if os.path.exists(meta):
+        _check_inside(path, root, METADATA_FILE, where=f"{METADATA_FILE} is")
         return _from_metadata(path, meta)
     names = sorted((n for n in os.listdir(path) if n.endswith(".mcap")), key=_natural_key)
     if not names:
         raise LogFormatError(
             path, f"a directory without {METADATA_FILE} or .mcap files: not a rosbag2 bag"
         )
+    for name in names:
+        _check_inside(path, root, name, where=f"the bag holds {name!r},")
     return [os.path.join(path, n) for n in names]
 
 
@@ -99,7 +103,7 @@ def _from_metadata(path: str, meta: str) -> list[str]:
     return out
 
 
-def _check_inside(path: str, root: str, rel: str) -> None:
+def _check_inside(path: str, root: str, rel: str, where: str | None = None) -> None:
     """``rel`` names a file inside the bag: relative, no ``..``, no link resolving outside."""
     why = None
     parts = rel.replace("\\", "/").split("/")
@@ -114,8 +118,8 @@ def _check_inside(path: str, root: str, rel: str) -> None:
         if os.path.commonpath([root, real]) != root or real == root:
             why = f"a link that resolves outside the bag ({real})"
     if why is not None:
-        raise LogFormatError(path, f"{METADATA_FILE} lists {rel!r}, {why}: a bag's files must be inside its "
-                                   "directory")
+        where = where or f"{METADATA_FILE} lists {rel!r},"
+        raise LogFormatError(path, f"{where} {why}: a bag's files must be inside its directory")
 
 
 def _safe_loader():
@@ -127,13 +131,16 @@ def _safe_loader():
 
         def compose_node(self, parent, index):
             event = self.peek_event()
+            line = event.start_mark.line + 1
             if isinstance(event, yaml.AliasEvent):
-                raise yaml.YAMLError(f"aliases (*{event.anchor}) are not allowed")
+                raise yaml.YAMLError(f"line {line}: alias *{event.anchor}: aliases and anchors are not allowed "
+                                     "(a bag's metadata has none)")
             if getattr(event, "anchor", None) is not None:
-                raise yaml.YAMLError(f"anchors (&{event.anchor}) are not allowed")
+                raise yaml.YAMLError(f"line {line}: anchor &{event.anchor}: aliases and anchors are not allowed "
+                                     "(a bag's metadata has none)")
             self.depth += 1
             if self.depth > MAX_YAML_DEPTH:
-                raise yaml.YAMLError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+                raise yaml.YAMLError(f"line {line}: nested more than {MAX_YAML_DEPTH} levels deep")
             try:
                 return super().compose_node(parent, index)
             finally:
