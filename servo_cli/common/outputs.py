@@ -103,8 +103,8 @@ def check_output(path: str, *, force: bool, inputs: tuple[str, ...] = ()) -> Non
     if not storage.is_local(path):
         storage.check_remote_output(path, force=force, inputs=inputs)
         return
-    path = storage.local_path(path)  # a file:// URL is its local path
     storage.check_not_input(path, inputs)  # a bag's files, links, file:// and URL aliases
+    path = storage.local_path(path)  # a file:// URL is its local path
     if os.path.isdir(path):
         raise ServoCliError(f"{path}: is a directory")
     if os.path.exists(path) and not force:
