@@ -41,12 +41,15 @@ def make_bag(folder, sim, files=("bag_0.mcap",), meta=None):
     return folder
 
 
-def billion_laughs(levels: int = 10) -> str:
-    """The classic: 10 levels of 9 aliases each, 9**10 (3.5e9) strings once expanded, in 600 bytes."""
+def billion_laughs(levels: int = 10, where: str = "storage_identifier") -> str:
+    """The classic: 10 levels of 9 aliases each, 9**10 (3.5e9) strings once expanded, in 600 bytes,
+    as the bag's ``storage_identifier`` (which the old reader's error message expanded), or
+    under another key (``where``; harmless to the old reader, which then read the bag)."""
     lines = ['a0: &a0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
     lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, levels)]
-    lines.append(f"rosbag2_bagfile_information: {{storage_identifier: *a{levels - 1}, "
-                 "relative_file_paths: [bag_0.mcap]}")
+    lines.append(f"rosbag2_bagfile_information: {{{where}: *a{levels - 1}, storage_identifier: mcap, "
+                 "relative_file_paths: [bag_0.mcap]}" if where != "storage_identifier" else
+                 f"rosbag2_bagfile_information: {{storage_identifier: *a{levels - 1}, relative_file_paths: [bag_0.mcap]}}")
     return "\n".join(lines) + "\n"
 
 
@@ -84,10 +87,12 @@ def test_billion_laughs_is_one_line_fast_and_small(sim, tmp_path):
 
 
 def test_billion_laughs_in_process_memory(sim, tmp_path):
-    """The reader itself: the refusal costs nothing (tracemalloc peak under 1 MB)."""
+    """The reader itself: the refusal costs nothing (tracemalloc peak under 4 MB). The bomb sits
+    under a key the reader ignores, so that a regression fails this test (no error) instead of
+    expanding 3.5e9 strings in the test process."""
     import tracemalloc
 
-    bag = make_bag(tmp_path / "lol", sim, meta=billion_laughs())
+    bag = make_bag(tmp_path / "lol", sim, meta=billion_laughs(where="x"))
     import yaml  # noqa: F401 - imported before the count starts
 
     tracemalloc.start()
