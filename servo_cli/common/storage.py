@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import functools
 import glob
 import os
 import posixpath
@@ -266,24 +267,37 @@ def _glob(pattern: str) -> list[str]:
     return matches
 
 
+@functools.lru_cache(maxsize=4)
+def _input_keys(inputs: tuple[str, ...]) -> tuple[dict[str, str], tuple[tuple[str, str], ...]]:
+    """The inputs by :func:`input_key` (files), and the local directories (bags) as
+    ``(name, key)``: resolved once per set of inputs, so checking N outputs against N logs
+    costs N look-ups, not N**2 ``realpath`` calls."""
+    files: dict[str, str] = {}
+    dirs = []
+    for src in inputs:
+        local = local_path(src)
+        key = input_key(src)
+        if local is not None and os.path.isdir(local):
+            dirs.append((src, key))
+        else:
+            files.setdefault(key, src)
+    return files, tuple(dirs)
+
+
 def input_conflict(output: str, inputs: Sequence[str]) -> str | None:
     """Why ``output`` would overwrite an input (one line naming both), or None. Every file a log
     is read from counts: the file, or for a local directory (a rosbag2 bag: its
     ``metadata.yaml`` and split files) everything inside it; names are compared by
     :func:`input_key` (links resolved, ``s3a://`` = ``s3://``, ``file://`` = its path)."""
-    out_local = local_path(output) is not None
-    for src in inputs:
-        src = os.fspath(src)
-        local = local_path(src)
-        if (local is not None) != out_local:
-            continue
-        if local is not None and os.path.isdir(local):
-            if inside(output, src):
-                return f"{output}: refusing to write inside the input bag {src} (its files are the log's)"
-            continue
-        if same_file(src, output):
-            named = "" if src == output else f" {src}"
-            return f"{output}: refusing to overwrite the input file{named}"
+    files, dirs = _input_keys(tuple(os.fspath(src) for src in inputs))
+    key = input_key(output)
+    for src, folder in dirs:
+        if key == folder or key.startswith(folder.rstrip(os.sep) + os.sep):
+            return f"{output}: refusing to write inside the input bag {src} (its files are the log's)"
+    src = files.get(key)
+    if src is not None:
+        named = "" if src == output else f" {src}"
+        return f"{output}: refusing to overwrite the input file{named}"
     return None
 
 
