@@ -115,8 +115,10 @@ def _check_inside(path: str, root: str, rel: str, where: str | None = None) -> N
         why = "a path with a NUL character"
     else:
         real = os.path.realpath(os.path.join(path, rel))
-        if os.path.commonpath([root, real]) != root or real == root:
+        if os.path.commonpath([root, real]) != root:
             why = f"a link that resolves outside the bag ({real})"
+        elif real == root:
+            why = "the bag's directory itself, not a file in it"
     if why is not None:
         where = where or f"{METADATA_FILE} lists {rel!r},"
         raise LogFormatError(path, f"{where} {why}: a bag's files must be inside its directory")

@@ -136,6 +136,8 @@ def test_metadata_yaml_size_is_bounded(sim, tmp_path):
     ("sub/../bag_0.mcap", "a path with '..'"),
     ("ABS", "an absolute path"),
     ("link.mcap", "a link that resolves outside the bag"),
+    ("", "the bag's directory itself"),
+    ("./", "the bag's directory itself"),
 ])
 def test_relative_file_paths_stay_inside_the_bag(sim, tmp_path, rel, why):
     outside = tmp_path / "run.mcap"
