@@ -142,15 +142,19 @@ SCHEME_ALIASES = {"s3a": "s3", "s3n": "s3", "gcs": "gs", "abfs": "az", "adl": "a
 def _url_parts(url: str) -> tuple[str, str, str, str]:
     """(scheme, bucket or host, path, query) of a URL. For a store (``s3://``, ``gs://``, ...)
     the path is everything after the bucket, as fsspec reads it: ``#`` and ``?`` are characters
-    of an object key, not a fragment or a query; only ``http(s)://`` has queries (and fragments,
-    dropped)."""
+    of an object key, not a fragment or a query, except s3fs's ``?versionId=V`` (the query);
+    ``http(s)://`` has queries (and fragments, dropped)."""
     proto = protocol(url) or ""
     if proto in READ_ONLY:
         parts = urlsplit(url)
         return proto, parts.netloc, parts.path, parts.query
     rest = url[len(proto) + 3:]
     bucket, _, key = rest.partition("/")
-    return proto, bucket, "/" + key, ""
+    version = ""
+    if SCHEME_ALIASES.get(proto, proto) == "s3":  # s3fs: a version of the object, not a key
+        key, _, version = key.partition("?versionId=")
+        version = version and f"versionId={version}"
+    return proto, bucket, "/" + key, version
 
 
 def _url_name(url: str) -> tuple[str, str]:
@@ -219,7 +223,8 @@ def inside(path: str, folder: str) -> bool:
 def _normal_url(url: str) -> str:
     proto, netloc, path, query = _url_parts(url)
     proto = SCHEME_ALIASES.get(proto, proto)
-    query = f"?{query}" if query else ""
+    # an object's version is the object (a write replaces its latest version)
+    query = f"?{query}" if query and proto != "s3" else ""
     return f"{proto}://{netloc}{posixpath.normpath(path or '/').replace('//', '/')}{query}"
 
 

@@ -252,6 +252,8 @@ def test_hash_and_question_mark_in_a_key_keep_the_stem():
     """Was: ``s3://b/runs/a#1.mcap`` had the stem ``a`` (``#`` taken as a URL fragment)."""
     assert storage.stem("s3://b/runs/a#1.mcap") == "a#1" and storage.parent("s3://b/runs#2/a#1.mcap") == "runs#2"
     assert storage.stem("s3://b/runs/a?x=1.mcap") == "a?x=1"
+    assert storage.stem("s3://b/runs/a.v1.mcap?versionId=x.y") == "a.v1"  # s3fs: a version, not the key
+    assert storage.same_file("s3://b/a.mcap?versionId=3", "s3a://b/a.mcap")  # writing replaces the latest
     assert storage.stem("https://host/runs/a.mcap?sig=1#frag") == "a"  # http: a query and a fragment
     outs = output_paths("memory://est/{stem}.csv", ["s3://b/a#1.mcap", "s3://b/a#2.mcap"], force=True)
     assert outs == ["memory://est/a#1.csv", "memory://est/a#2.csv"]
