@@ -78,12 +78,12 @@ def test_billion_laughs_is_one_line_fast_and_small(sim, tmp_path):
     p = subprocess.run([sys.executable, "-c", code, str(bag)], capture_output=True, text=True, timeout=60,
                        cwd=tempfile.gettempdir(), preexec_fn=cap, env={**os.environ, "PYTHONPATH": str(ROOT)})
     elapsed = time.monotonic() - t0
-    assert p.returncode == 1, (p.stdout, p.stderr)
+    assert p.returncode == 1, (p.returncode, elapsed, p.stdout, p.stderr[-2000:])
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
     assert lines[0].startswith(f"error: {bag}: metadata.yaml is not readable YAML: line 1: anchor &a0"), p.stderr
     peak_mb = int(p.stdout.split()[-1]) / 1024
-    assert elapsed < 15 and peak_mb < 300, (elapsed, peak_mb)
+    assert elapsed < 15 and peak_mb < 300, (elapsed, peak_mb, p.stderr)
 
 
 def test_billion_laughs_in_process_memory(sim, tmp_path):
