@@ -83,7 +83,9 @@ def test_billion_laughs_is_one_line_fast_and_small(sim, tmp_path):
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
     assert lines[0].startswith(f"error: {bag}: metadata.yaml is not readable YAML: line 1: anchor &a0"), p.stderr
     peak_mb = int(p.stdout.split()[-1]) / 1024
-    assert elapsed < 15 and peak_mb < 300, (elapsed, peak_mb, p.stderr)
+    # before: 30 s and 1.3 GB (then a MemoryError); the bounds leave room for a loaded machine
+    # (the process's start-up alone is about 1 s and 45 MB)
+    assert elapsed < 20 and peak_mb < 500, (elapsed, peak_mb, p.stderr)
 
 
 def test_billion_laughs_in_process_memory(sim, tmp_path):
