@@ -24,6 +24,7 @@ from typing import IO
 
 from servo_cli.common import publish, storage
 from servo_cli.common.errors import OutputExistsError, ServoCliError, named_os_error
+from servo_cli.common.redact import display
 
 from servo_cli.common.tempfiles import TEMP_SUFFIX, create_temp
 
@@ -93,7 +94,7 @@ def remove_stale_temps(path: str | os.PathLike[str], *, quiet: bool = False) -> 
             continue
         removed.append(full)
         if not quiet:
-            print(f"note: removed {full}, a partial output left by an interrupted run (pid {pid})",
+            print(f"note: removed {display(full)}, a partial output left by an interrupted run (pid {pid})",
                   file=sys.stderr, flush=True)
     return removed
 
