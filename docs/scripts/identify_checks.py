@@ -202,9 +202,11 @@ def pendulum(n, seed):
     import json
     import subprocess
 
-    files = sorted(glob.glob("/work/shared/real/xl330_pendulum/2026-*.json"))
+    real = os.environ.get("SERVO_UIO_REAL", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..",
+                                                         "shared", "real"))
+    files = sorted(glob.glob(os.path.join(real, "xl330_pendulum", "2026-*.json")))
     if not files:
-        print("pendulum: /work/shared/real/xl330_pendulum/ not found")
+        print(f"pendulum: {real}/xl330_pendulum/ not found (set SERVO_UIO_REAL)")
         return
     T, Q, U, t0 = [], [], [], 0.0
     for f in files:

@@ -55,7 +55,7 @@ def _axis_log(path, *, b, a, fc, force=None, amp=0.05, dt=1e-3, duration=12.0, r
     return t, x, u
 
 
-def _gravity(t, q, v):  # the XL330 pendulum of /work/shared/real in volts: m g l R / kt = 7.08 V
+def _gravity(t, q, v):  # the XL330 pendulum of ../shared/real in volts: m g l R / kt = 7.08 V
     return 7.08 * math.sin(q + 0.018)
 
 
