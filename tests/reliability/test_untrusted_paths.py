@@ -69,10 +69,13 @@ def test_billion_laughs_is_one_line_fast_and_small(sim, tmp_path):
 
         resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
 
-    code = ("import resource, sys\n"
+    # the peak of this process's own memory: VmHWM is reset at exec, unlike ru_maxrss, which
+    # keeps the forked parent's (pytest's) resident size
+    code = ("import sys\n"
             "from servo_cli.cli.app import main\n"
             "code = main(['info', sys.argv[1]])\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+            "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')][0].split()[1]\n"
+            "print(hwm)\n"
             "sys.exit(code)\n")
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-c", code, str(bag)], capture_output=True, text=True, timeout=60,
@@ -83,9 +86,9 @@ def test_billion_laughs_is_one_line_fast_and_small(sim, tmp_path):
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
     assert lines[0].startswith(f"error: {bag}: metadata.yaml is not readable YAML: line 1: anchor &a0"), p.stderr
     peak_mb = int(p.stdout.split()[-1]) / 1024
-    # before: 30 s and 1.3 GB (then a MemoryError); the bounds leave room for a loaded machine
-    # (the process's start-up alone is about 1 s and 45 MB)
-    assert elapsed < 20 and peak_mb < 500, (elapsed, peak_mb, p.stderr)
+    # before: 30 s and 1.3 GB (then a MemoryError); the process's start-up alone is about 1 s
+    # and 45 MB
+    assert elapsed < 15 and peak_mb < 300, (elapsed, peak_mb, p.stderr)
 
 
 def test_billion_laughs_in_process_memory(sim, tmp_path):
