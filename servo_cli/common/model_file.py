@@ -19,6 +19,13 @@ Layout (docs/identify.md)::
     [identification.interval95_statistical]  # value +- t stderr
     [identification.interval95]  # the total: value +- (t stderr + systematic)
 
+    [[position_force]]           # optional: F_p(x) = sum_n A_n sin(n 2 pi x / period + phase_n)
+    period = 6.283185            # (servo_cli.common.position_force; identify --position-force)
+    [[position_force.harmonics]]
+    n = 1
+    amplitude = 0.113
+    phase = 1.571
+
 ``[plant]`` holds only names simulate knows; ``[identification]`` is descriptive (simulate
 ignores it, replay and import use ``a`` and ``b`` of ``[plant]``). Reading checks the keys:
 an unknown table, an unknown key in either table, a missing ``a`` or ``b``, or a plant value
@@ -35,6 +42,8 @@ from servo_cli.common.config import read_toml
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file
 from servo_cli.common.parameters import BOUNDS, in_bounds, number, rule_of
+from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
+from servo_cli.common.position_force import PositionForceTerm, from_toml, toml_lines
 
 PLANT_TABLE = "plant"
 INFO_TABLE = "identification"
@@ -51,13 +60,14 @@ INFO_KEYS = ("friction", "ripple", "offset", "friction_viscous_positive", "frict
 
 
 def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """``{"plant": {...}, "identification": {...}}`` from a model file, checked."""
+    """``{"plant": {...}, "identification": {...}, "position_force": (PositionForceTerm, ...)}``
+    from a model file, checked (``position_force`` empty when the file has none)."""
     path = os.fspath(path)
     data = read_toml(path)
-    unknown = sorted(set(data) - {PLANT_TABLE, INFO_TABLE})
+    unknown = sorted(set(data) - {PLANT_TABLE, INFO_TABLE, POSITION_FORCE_TABLE})
     if unknown:
         raise ServoCliError(f"{path}: unknown key or table {unknown[0]!r} in a model file "
-                            f"(expected [{PLANT_TABLE}] and [{INFO_TABLE}])")
+                            f"(expected [{PLANT_TABLE}], [{INFO_TABLE}] and [[{POSITION_FORCE_TABLE}]])")
     plant = data.get(PLANT_TABLE)
     if not isinstance(plant, dict):
         raise ServoCliError(f"{path}: no [{PLANT_TABLE}] table (a model file written by servo-cli identify has one)")
@@ -68,7 +78,8 @@ def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
     unknown = sorted(set(info) - set(INFO_KEYS))
     if unknown:
         raise ServoCliError(f"{path}: unknown key {unknown[0]!r} in [{INFO_TABLE}]")
-    return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info}
+    terms = from_toml(data[POSITION_FORCE_TABLE], path) if POSITION_FORCE_TABLE in data else ()
+    return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info, POSITION_FORCE_TABLE: terms}
 
 
 def check_plant(plant: Mapping[str, Any], where: str) -> None:
@@ -107,8 +118,10 @@ def _value(v: Any) -> str:
 
 
 def model_toml(plant: Mapping[str, float], identification: Mapping[str, Any], comments: Mapping[str, str] | None = None,
-               header: str = "") -> str:
-    """The model file's text (tables of plain values; sub-tables for dict values)."""
+               header: str = "", position_force: tuple[PositionForceTerm, ...] = (),
+               units: tuple[str, str] = ("m", "N")) -> str:
+    """The model file's text (tables of plain values; sub-tables for dict values; then the
+    ``[[position_force]]`` terms, commented with ``units`` = (position unit, force unit))."""
     comments = comments or {}
     lines = [f"# {line}" for line in header.splitlines()] + ([""] if header else [])
     lines.append(f"[{PLANT_TABLE}]")
@@ -124,6 +137,7 @@ def model_toml(plant: Mapping[str, float], identification: Mapping[str, Any], co
     for name, table in subtables.items():
         lines += ["", f"[{INFO_TABLE}.{name}]"]
         lines += [f"{key} = {_value(value)}" for key, value in table.items()]
+    lines += toml_lines(position_force, *units)
     return "\n".join(lines) + "\n"
 
 

@@ -8,6 +8,7 @@
 #include "eso.hpp"
 #include "ndo.hpp"
 #include "plant.hpp"
+#include "position_force_map.hpp"
 #include "reference.hpp"
 #include "sample.hpp"
 #include "sample_guard.hpp"
