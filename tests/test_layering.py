@@ -1,6 +1,6 @@
 """Import layering (docs/architecture.md): a stage imports only itself and lower stages.
 
-Order, lowest first: ``common < log < sim < replay < identify < tune < cli``. The extension
+Order, lowest first: ``common < log < sim < replay < identify < tune < export < cli``. The extension
 ``servo_cli._core`` is below every stage (anyone may import it); ``servo_cli/__init__.py`` (the
 public API) and ``servo_cli/__main__.py`` are above every stage (nothing may import the bare
 package ``servo_cli``, since its ``__init__`` imports the stages). Library code (everything but
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "servo_cli"
-STAGES = ("common", "log", "sim", "replay", "identify", "tune", "cli")
+STAGES = ("common", "log", "sim", "replay", "identify", "tune", "export", "cli")
 RANK = {name: i for i, name in enumerate(STAGES)}
 BOTTOM = -1  # servo_cli._core
 TOP = len(STAGES)  # servo_cli itself, servo_cli.__main__
@@ -156,6 +156,10 @@ def test_catches_relative_imports():
     assert violations("from ..cli import main\n", "servo_cli.common", is_package=True)
     # the same relative import is fine from a higher stage
     assert violations("from ..sim import simulation\n", "servo_cli.tune.sweep") == []
+    # export (after tune) may use tune, not cli; tune may not use export
+    assert violations("from ..tune import k_model\n", "servo_cli.export.firmware_header") == []
+    assert violations("from ..export import firmware_header\n", "servo_cli.tune.sweep")
+    assert violations("from servo_cli.cli.app import main\n", "servo_cli.export.firmware_header")
 
 
 def test_catches_the_bare_package_and_dynamic_imports():

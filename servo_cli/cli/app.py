@@ -10,6 +10,7 @@ import sys
 import click
 
 from servo_cli.cli.bode import bode_command
+from servo_cli.cli.export_firmware import export_firmware_command
 from servo_cli.cli.identify import identify_command
 from servo_cli.cli.import_ import import_command
 from servo_cli.cli.info import info
@@ -40,6 +41,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
       servo-cli replay paper-fig1.mcap --estimator uio -o estimates.csv
       servo-cli import data/emps/DATA_EMPS.mat --emps -o emps.mcap
       servo-cli identify emps.mcap -o emps-model.toml   # the axis model from a log
+      servo-cli export-firmware emps-model.toml -o axis_model.hpp   # the model for a firmware
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
@@ -53,6 +55,7 @@ cli.add_command(import_command, name="import")
 cli.add_command(sweep_command, name="sweep")
 cli.add_command(bode_command, name="bode")
 cli.add_command(identify_command, name="identify")
+cli.add_command(export_firmware_command, name="export-firmware")
 
 
 def main(argv: list[str] | None = None) -> int:
