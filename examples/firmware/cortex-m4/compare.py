@@ -12,6 +12,10 @@ demo: lines `name = value` are compared, `#` lines ignored.
   call sinf/cosf/expf, which newlib and glibc round differently in ~10% of arguments (by 1 ulp).
   Equal digests mean bit-identical; otherwise each value must lie within TOLERANCES below
   (`--exact` demands bit-identical, for the build that links portable_libm.cpp into both).
+- The exported model (`axis_model.hpp`, issue 22): `map.*` (the position force map at nine
+  of 1001 positions, its largest value) and `rotary.*` (the UIO with the exported parameters on
+  a rotary move): the map's phase goes through sinf/cosf, so within MODEL_TOLERANCES unless the
+  digests (`map.digest`, `rotary.digest`) are equal (or `--exact`), then bit-identical.
 """
 import math
 import struct
@@ -35,7 +39,18 @@ TOLERANCES = {
     "max.tracking_error": ("rel", 0.05),
     "rms.uio_error": ("rel", 0.02),
 }
-EXACT_KEYS = ("params", "self_test.k0", "samples", "result")
+EXACT_KEYS = ("params", "self_test.k0", "samples", "result", "axis_model.position_force", "axis_model.uio_params")
+# The exported model. sinf/cosf 1 ulp apart move F_p by about sum_n n |A_n| ulp(1) ~ 1e-7 N m
+# (0.35 N m gravity, 0.045 N m cogging); the UIO is linear and stable, so its estimate moves by
+# the same order.
+MODEL_TOLERANCES = {
+    **{f"map.x{i}": ("abs", 1e-6) for i in range(9)},  # N m
+    "map.max_abs": ("abs", 1e-6),                         # N m
+    "rotary.final.uio": ("abs", 1e-5),                    # N m
+    "rotary.max.error": ("abs", 1e-5),                    # N m
+    "rotary.rms.error": ("rel", 1e-3),
+    "rotary.rms.force": ("rel", 1e-5),
+}
 
 
 def parse(path):
@@ -91,6 +106,26 @@ def demo(mcu_path, host_path, exact):
             problems.append(f"{key}: |{a!r} - {b!r}| = {diff:g} beyond {tol}")
     if exact and not bit_identical:
         problems.append("drive-10khz digests differ but --exact was asked")
+
+    model_identical = all(mcu.get(d) == host.get(d) is not None for d in ("map.digest", "rotary.digest"))
+    print(f"exported model (axis_model.hpp): map digest mcu {mcu.get('map.digest')} host {host.get('map.digest')}, "
+          f"rotary digest mcu {mcu.get('rotary.digest')} host {host.get('rotary.digest')}"
+          f"  -> {'bit-identical' if model_identical else 'different'}")
+    for key, (kind, bound) in MODEL_TOLERANCES.items():
+        if key not in mcu or key not in host:
+            problems.append(f"{key} missing")
+            continue
+        a, b = as_float(mcu[key]), as_float(host[key])
+        diff = abs(a - b)
+        limit = bound if kind == "abs" else bound * abs(b)
+        strict = exact or model_identical
+        ok = mcu[key] == host[key] if strict else (math.isfinite(diff) and diff <= limit)
+        tol = "exact" if strict else f"{kind} {bound:g}"
+        print(f"{key:<20} {a:>16.9g} {b:>16.9g} {diff:>10.3g}  {tol}{'' if ok else '  <-- FAIL'}")
+        if not ok:
+            problems.append(f"{key}: |{a!r} - {b!r}| = {diff:g} beyond {tol}")
+    if exact and not model_identical:
+        problems.append("exported model digests differ but --exact was asked")
     for p in problems:
         print("FAIL:", p)
     verdict = "bit-identical" if bit_identical else "within tolerance"

@@ -15,6 +15,14 @@
 ///    expf differ in the last bit (runs 1-2 call them in the plant and the reference); with
 ///    a load step and two bursts of non-finite encoder readings (the ISR's bad-sample policy).
 ///
+/// 4. the model exported by `servo-cli export-firmware` (`axis_model.hpp`, generated from
+///    `axis_model.toml`: a rotary axis with gravity and three cogging harmonics): its position
+///    force map over a sequence of positions;
+/// 5. the UIO with the exported parameters on a rotary move (one turn and back) whose torque is
+///    the exported model's: F_hat against F_model(x, v) = friction(v) + PositionForce(x).
+///    Runs 4-5 call sinf/cosf (the map's phase), so the MCU and the host agree within
+///    tolerances (compare.py), bit for bit with one libm (portable_libm.cpp).
+///
 /// Output: `name = value` lines (compared with the other platform), `#` lines (informative).
 
 #include <cstdint>
@@ -23,6 +31,7 @@
 
 #include <servo_uio/servo_uio.hpp>
 
+#include "axis_model.hpp"
 #include "platform.hpp"
 #include "report.hpp"
 
@@ -251,6 +260,87 @@ Summary run_move(const Loop::Params& base) noexcept {
   return s;
 }
 
+/// Run 4: the exported position force F_p(x) at 1001 positions from -20 to 20 rad (a little over
+/// three turns each way: every phase of the gravity and of the 24 cogging periods a turn).
+constexpr int kMapPoints = 1001;
+constexpr int kMapPrintEvery = 125;  // 9 values printed; all of them hashed
+
+struct MapSummary {
+  std::uint64_t digest{0};
+  float printed[kMapPoints / kMapPrintEvery + 1]{};
+  float max_abs{0};
+};
+
+float map_position(int i) noexcept { return -20.0f + 40.0f * static_cast<float>(i) / static_cast<float>(kMapPoints - 1); }
+
+MapSummary run_map(const axis_model::PositionForce& pf) noexcept {
+  MapSummary s;
+  fw::Fnv1a64 hash;
+  for (int i = 0; i < kMapPoints; ++i) {
+    const float f = pf(map_position(i));
+    hash.add(f);
+    if (i % kMapPrintEvery == 0) s.printed[i / kMapPrintEvery] = f;
+    if (abs_of(f) > s.max_abs) s.max_abs = abs_of(f);
+  }
+  s.digest = hash.value();
+  return s;
+}
+
+/// Quintic move 0 -> A in T, then back to 0 in T (+ - * only): position, velocity, acceleration.
+servo_uio::ReferencePoint<float> quintic(float t, float A, float T) noexcept {
+  const bool back = t >= T;
+  const float tau = (back ? t - T : t) / T;
+  const float t2 = tau * tau, t3 = t2 * tau;
+  const float s = t3 * (10.0f - 15.0f * tau + 6.0f * t2);
+  const float ds = 30.0f * t2 * (1.0f - 2.0f * tau + t2) / T;
+  const float dds = 60.0f * tau * (1.0f - 3.0f * tau + 2.0f * t2) / (T * T);
+  const float sign = back ? -1.0f : 1.0f;
+  return {back ? A * (1.0f - s) : A * s, sign * A * ds, sign * A * dds};
+}
+
+struct RotarySummary {
+  std::uint64_t digest{0};
+  float final_uio{0}, rms_error{0}, max_error{0}, rms_force{0};
+  servo_uio::Status status{};
+};
+
+/// Run 5: the UIO with the exported Params on one turn (2 pi rad in 1 s) and back, the torque
+/// the axis needs computed from the exported model by inverse dynamics: over each interval the
+/// held input u = b x'' - a x' + F_model(x, x') at the interval's midpoint (b x'' = a x' + u - F
+/// with F = F_model). The UIO estimates F/(ks+1): F_hat - F_model is the lag of that filter
+/// (scored after the start, t >= 10 k).
+RotarySummary run_rotary(const axis_model::PositionForce& pf) noexcept {
+  constexpr float kTurn = 6.28318548f, kT = 1.0f;
+  const servo_uio::Uio<float>::Params p = axis_model::uio_params;
+  RotarySummary s;
+  servo_uio::Uio<float> uio;
+  s.status = uio.set_params(p);
+  if (!s.status) return s;
+  fw::Fnv1a64 hash;
+  float sum_e2 = 0.0f, sum_f2 = 0.0f;
+  std::int64_t scored = 0;
+  for (std::int64_t n = 1; n <= kSamples; ++n) {
+    const float t = static_cast<float>(n) * p.dt;
+    const servo_uio::ReferencePoint<float> mid = quintic(t - 0.5f * p.dt, kTurn, kT);
+    const float u = p.b * mid.acceleration - p.a * mid.velocity + axis_model::model_force(pf, mid.position, mid.velocity);
+    const servo_uio::ReferencePoint<float> now = quintic(t, kTurn, kT);
+    const float estimate = uio.step({now.position, now.velocity, u});
+    const float truth = axis_model::model_force(pf, now.position, now.velocity);
+    const float e = estimate - truth;
+    hash.add(estimate);
+    s.final_uio = estimate;
+    if (t < 10.0f * p.k) continue;  // the start from F_hat = 0 (it decays as exp(-t/k)): not scored
+    sum_e2 += e * e;
+    sum_f2 += truth * truth;
+    ++scored;
+    if (abs_of(e) > s.max_error) s.max_error = abs_of(e);
+  }
+  s.digest = hash.value();
+  s.rms_error = std::sqrt(sum_e2 / static_cast<float>(scored));
+  s.rms_force = std::sqrt(sum_f2 / static_cast<float>(scored));
+  return s;
+}
+
 void print_status(const char* what, const servo_uio::Status& st) noexcept {
   fw::Line l;
   l.text(what).text(st ? "ok" : "invalid ");
@@ -285,6 +375,15 @@ int main() {
   const Summary b = run_isr(params);
   const Summary c = run_move(params);
 
+  // The exported model: validated once at start-up, like everything else.
+  axis_model::PositionForce position_force;
+  const servo_uio::Status map_status = position_force.set_params();
+  print_status("axis_model.position_force = ", map_status);
+  print_status("axis_model.uio_params = ", servo_uio::Uio<float>::validate(axis_model::uio_params));
+  if (!map_status) return 2;
+  const MapSummary m = run_map(position_force);
+  const RotarySummary r = run_rotary(position_force);
+
   fw::Line l;
   l.text("samples = ").dec(kSamples).print();
   l.text("digest.closed_loop = ").hex(a.digest, 16).print();
@@ -310,6 +409,20 @@ int main() {
   l.value("move.max.tracking_error", c.max_tracking_error).print();
   l.text("move.bad_samples = ").dec(c.bad_samples).print();
   l.text("move.estimator_resets = ").dec(c.resets).print();
+  l.text("map.digest = ").hex(m.digest, 16).print();
+  for (int i = 0; i < kMapPoints; i += kMapPrintEvery) {
+    char name[16] = "map.x";
+    name[5] = static_cast<char>('0' + i / kMapPrintEvery);
+    name[6] = '\0';
+    l.text("# map position ").text(name).text(" = ").sci(map_position(i)).print();
+    l.value(name, m.printed[i / kMapPrintEvery]).print();
+  }
+  l.value("map.max_abs", m.max_abs).print();
+  l.text("rotary.digest = ").hex(r.digest, 16).print();
+  l.value("rotary.final.uio", r.final_uio).print();
+  l.value("rotary.rms.error", r.rms_error).print();
+  l.value("rotary.max.error", r.max_error).print();
+  l.value("rotary.rms.force", r.rms_force).print();
   l.text("# sizeof ClosedLoop<float> = ").dec(static_cast<std::int64_t>(sizeof(Loop))).print();
   l.text("# sizeof DriveIsr (encoder, 4 estimators, controller) = ").dec(static_cast<std::int64_t>(sizeof(DriveIsr))).print();
   const unsigned long stack = fw::stack_used();
@@ -327,6 +440,12 @@ int main() {
   }
   if (!(a.rms_tracking_error < 1e-3f) || !(a.rms_uio_error < 5.0f) || !(c.max_tracking_error < 1e-3f)) {
     fw::write("check: FAIL tracking or estimation error out of bounds\n");
+    ++failures;
+  }
+  // The exported UIO follows the exported model's torque within its filter's lag: rms error
+  // after the start below 5 % of the rms torque, every estimate finite.
+  if (!r.status || !servo_uio::is_finite(r.rms_error) || !(r.rms_error < 0.05f * r.rms_force) || !(m.max_abs > 0.3f)) {
+    fw::write("check: FAIL exported model (map or UIO)\n");
     ++failures;
   }
   fw::write(failures == 0 ? "result = PASS\n" : "result = FAIL\n");

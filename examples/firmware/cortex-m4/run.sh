@@ -12,7 +12,11 @@
 # 5. rebuilds both with portable_libm.cpp (one sinf/cosf/expf for both) and demands a
 #    bit-identical drive-10khz digest: the C library is the only difference;
 # 6. runs the consumer check (examples/consumer/check.sh: add_subdirectory, find_package after
-#    cmake --install, find_package in a cross build).
+#    cmake --install, find_package in a cross build);
+# 7. the position force map (issue 22): map_bench.elf under qemu -icount (executed instructions
+#    per evaluation, N = 1, 3, 8 harmonics, and the stack a call touches; informative), and
+#    whether the committed axis_model.hpp is what `servo-cli export-firmware axis_model.toml`
+#    writes (when servo_cli can be imported; tests/test_export_firmware.py checks it too).
 # Exits 0 only if all pass. Needs: install-toolchain.sh (arm-none-eabi-gcc, newlib, QEMU),
 # cmake >= 3.21, python3, Eigen (cmeel-eigen wheel or /usr/include/eigen3).
 # Environment: SERVO_UIO_FW_BUILD (build folder, default build/firmware), SERVO_UIO_JOBS (2),
@@ -68,8 +72,8 @@ mcu_ok=0
 host_ok=0
 configure "$mcu" "$build/m4.log" -DCMAKE_TOOLCHAIN_FILE="$toolchain" && mcu_ok=1
 configure "$host" "$build/host.log" && host_ok=1
-if ((mcu_ok)) && build_targets "$mcu" "$build/m4.log" drive_demo libm_check fw_sizes; then
-  pass "build: Cortex-M4F image (drive_demo.elf, libm_check.elf, sizes object)"
+if ((mcu_ok)) && build_targets "$mcu" "$build/m4.log" drive_demo libm_check map_bench fw_sizes; then
+  pass "build: Cortex-M4F image (drive_demo.elf, libm_check.elf, map_bench.elf, sizes object)"
 else
   fail "build: Cortex-M4F (log: $build/m4.log)"
 fi
@@ -142,6 +146,32 @@ if bash "$root/examples/consumer/check.sh" | sed 's/^/   /'; [[ ${PIPESTATUS[0]}
   pass "consumer: add_subdirectory, find_package, find_package in a cross build"
 else
   fail "consumer check"
+fi
+
+# --- 7. the position force map: its cost, and the generated header ----------------------------
+if [[ -f "$mcu/map_bench.elf" ]]; then
+  status=0
+  timeout "$qemu_timeout" qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -icount shift=0 \
+    -semihosting-config enable=on,target=native -kernel "$mcu/map_bench.elf" >"$build/map_bench.txt" 2>&1 </dev/null || status=$?
+  sed 's/^/   /' "$build/map_bench.txt"
+  if [[ $status -eq 0 ]] && grep -q '^result = PASS' "$build/map_bench.txt"; then
+    pass "map bench: one PositionForceMap evaluation under qemu -icount (informative)"
+  else
+    fail "map bench: map_bench.elf (exit $status)"
+  fi
+fi
+if (cd "$root" && PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" "$py" -c "import servo_cli.export.firmware_header" 2>/dev/null); then
+  if (cd "$root" && PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" "$py" -c "
+import sys
+from servo_cli.export.firmware_header import export_firmware
+text = export_firmware('examples/firmware/cortex-m4/axis_model.toml').text
+sys.exit(0 if open('examples/firmware/cortex-m4/axis_model.hpp', encoding='utf-8').read() == text else 1)"); then
+    pass "axis_model.hpp: up to date with servo-cli export-firmware axis_model.toml"
+  else
+    fail "axis_model.hpp: stale; regenerate: servo-cli export-firmware examples/firmware/cortex-m4/axis_model.toml -o examples/firmware/cortex-m4/axis_model.hpp --force"
+  fi
+else
+  echo "skip axis_model.hpp up-to-date check (servo_cli not importable with $py)"
 fi
 
 echo "firmware: $passed passed, $failed failed"

@@ -5,7 +5,10 @@
 /// output. The wrapper's body is the inlined `step`, so its .text size is the step's code
 /// (plus a return) and its stack the step's frame. Read by sizes.sh.
 
+#include <servo_uio/position_force_map.hpp>
 #include <servo_uio/servo_uio.hpp>
+
+#include "axis_model.hpp"
 
 #define FW_SIZE extern "C" __attribute__((noinline, used, flatten))
 
@@ -22,8 +25,18 @@ FW_SIZE void fw_controller_step(const TrackingController<float>& c, float x1, fl
 }
 FW_SIZE void fw_encoder_step(Encoder<float>& e, float x1, EncoderReading<float>& out) noexcept { out = e.step(x1); }
 
+// --- the position force map (issue 22): N harmonics of one period; the generated sum -----------
+FW_SIZE float fw_map_n1(const PositionForceMap<float, 1>& m, float x) noexcept { return m(x); }
+FW_SIZE float fw_map_n3(const PositionForceMap<float, 3>& m, float x) noexcept { return m(x); }
+FW_SIZE float fw_map_n8(const PositionForceMap<float, 8>& m, float x) noexcept { return m(x); }
+FW_SIZE float fw_axis_model_position_force(const axis_model::PositionForce& f, float x) noexcept { return f(x); }
+FW_SIZE float fw_axis_model_friction(float v) noexcept { return axis_model::friction(v); }
+
 // --- start-up (once, in double: soft-float on the M4F) ---------------------------------------
 FW_SIZE Status fw_uio_set_params(Uio<float>& o, const Uio<float>::Params& p) noexcept { return o.set_params(p); }
+FW_SIZE Status fw_map_n3_set_params(PositionForceMap<float, 3>& m, const PositionForceMap<float, 3>::Params& p) noexcept {
+  return m.set_params(p);
+}
 FW_SIZE Status fw_eso_set_params(Eso<float>& o, const Eso<float>::Params& p) noexcept { return o.set_params(p); }
 
 // --- the simulation (not part of a drive firmware) -------------------------------------------
