@@ -87,14 +87,8 @@ class ExportedTerm:
 
     @property
     def capacity(self) -> int:
+        """``N`` of ``PositionForceMap<float, N>``: the term's highest harmonic."""
         return len(self.amplitudes)
-
-    def evaluate(self, x: np.ndarray) -> np.ndarray:
-        """The term at ``x`` in double from the exported values (for a caller's check)."""
-        x = np.asarray(x, dtype=np.float64)
-        theta = (2.0 * math.pi / self.period) * x
-        return sum((a * np.sin((i + 1) * theta + p) for i, (a, p) in enumerate(zip(self.amplitudes, self.phases))),
-                   np.zeros_like(x))
 
 
 @dataclass(frozen=True)
