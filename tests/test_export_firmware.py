@@ -416,7 +416,7 @@ def test_cli_writes_and_refuses_to_clobber(tmp_path):
     ("bad model", ["{tmp}/bad.toml", "-o", "{tmp}/x.hpp"], "unknown key"),
     ("model is a directory", ["{tmp}/folder", "-o", "{tmp}/x.hpp"], "is a directory"),
     ("output is a directory", ["{tmp}/m.toml", "-o", "{tmp}/folder"], "is a directory"),
-    ("output is the input", ["{tmp}/m.toml", "-o", "{tmp}/m.toml", "--force"], "m.toml"),
+    ("output is the input", ["{tmp}/m.toml", "-o", "{tmp}/m.toml", "--force"], "refusing to overwrite the input"),
     ("non-finite k", ["{tmp}/m.toml", "-o", "{tmp}/x.hpp", "--k", "nan"], "--k nan: must be a finite number"),
     ("infinite dt", ["{tmp}/m.toml", "-o", "{tmp}/x.hpp", "--dt", "inf"], "--dt inf: must be a finite number"),
     ("dt above k", ["{tmp}/m.toml", "-o", "{tmp}/x.hpp", "--k", "1e-4", "--dt", "2e-4"], "requires <= k"),
@@ -426,6 +426,8 @@ def test_cli_writes_and_refuses_to_clobber(tmp_path):
     ("b zero as a float", ["{tmp}/tiny.toml", "-o", "{tmp}/x.hpp"], "b = 1e-50 (from [plant] b) requires finite and > 0"),
     ("bad namespace", ["{tmp}/m.toml", "-o", "{tmp}/x.hpp", "--namespace", "a::int"], "--namespace"),
     ("stribeck without xs", ["{tmp}/noxs.toml", "-o", "{tmp}/x.hpp"], "needs [plant] stribeck_velocity"),
+    ("non-finite k in the model", ["{tmp}/nank.toml", "-o", "{tmp}/x.hpp"], "[identification] k = nan is not a finite"),
+    ("non-finite amplitude", ["{tmp}/nanamp.toml", "-o", "{tmp}/x.hpp"], "amplitude = nan must be finite"),
 ])
 def test_cli_errors_are_one_line_and_write_nothing(tmp_path, case, args, message):
     _write(tmp_path, "m.toml", ASYMMETRIC)
@@ -434,6 +436,8 @@ def test_cli_errors_are_one_line_and_write_nothing(tmp_path, case, args, message
     _write(tmp_path, "tiny.toml", ASYMMETRIC.replace("b = 95.0", "b = 1e-50"))
     _write(tmp_path, "noxs.toml", STRIBECK.replace("stribeck_velocity = 0.0125\n", "").replace(
         'friction = "stribeck"', 'friction = "coulomb"'))
+    _write(tmp_path, "nank.toml", ASYMMETRIC.replace("k = 0.004", "k = nan"))
+    _write(tmp_path, "nanamp.toml", STRIBECK.replace("amplitude = 1.25", "amplitude = nan"))
     (tmp_path / "folder").mkdir()
     before = sorted(p.name for p in tmp_path.iterdir())
     m_before = (tmp_path / "m.toml").read_bytes()
