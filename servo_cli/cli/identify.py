@@ -9,7 +9,8 @@ import click
 from servo_cli.common import strict_json
 from servo_cli.common.redact import display, escape, redact, redact_text
 
-from servo_cli.cli.options import check_distinct_outputs, check_summary, fail_if_any_failed, parallel_options, window_options
+from servo_cli.cli.options import (check_distinct_outputs, check_summary, fail_if_any_failed, parallel_options,
+                                   units_option, window_options)
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file, check_output
 from servo_cli.common.parallel import ParallelOptions
@@ -62,8 +63,9 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--combine", is_flag=True,
               help="Several logs are runs of one axis: fit one model to all (each run's filters started anew, "
                    "the block-robust covariance over the blocks of all).")
-@click.option("--min-speed", type=float, default=5e-4, show_default=True,
-              help="Speed below which the friction model is invalid [m/s] (see --max-low-weight).")
+@click.option("--min-speed", "min_speed", default="auto", show_default=True, metavar="SPEED|auto",
+              help="Speed below which the friction model is invalid [m/s, rad/s] (see --max-low-weight); auto: "
+                   "max(0.1 % of the 99th-percentile speed, 3 x the velocity estimate's noise), from the log.")
 @click.option("--max-low-weight", type=float, default=0.1, show_default=True,
               help="A filtered sample with more than this share of its weight from input slower than "
                    "--min-speed is left out.")
@@ -76,16 +78,17 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit.")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input is G times the logged voltage.")
 @window_options("Identify from")
+@units_option()
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def identify_command(logs, output, summary, force, friction, ripple, validate, k, combine, min_speed, max_low_weight,
-                     plot_path, position, voltage, position_scale, voltage_gain, start, end, as_json, workers, scheduler,
-                     backend, quiet):
+                     plot_path, position, voltage, position_scale, voltage_gain, start, end, units, as_json, workers,
+                     scheduler, backend, quiet):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
     TimeWindow.of(start, end)  # checked before any log is read
     paths = expand_logs(logs)
-    options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=min_speed,
+    options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=_min_speed(min_speed), units=units,
                               max_low_weight=max_low_weight, position=position,
                               voltage=voltage, position_scale=position_scale, voltage_gain=voltage_gain,
                               keep_signals=plot_path is not None, start=start, end=end)
@@ -133,6 +136,16 @@ def identify_command(logs, output, summary, force, friction, ripple, validate, k
     _show(result, options, as_json, output, plot_path)
 
 
+def _min_speed(value: str) -> float | None:
+    """``--min-speed``: a number, or ``auto`` (None: derived from the log)."""
+    if value.strip().lower() == "auto":
+        return None
+    try:
+        return float(value)
+    except ValueError:
+        raise ServoCliError(f"invalid --min-speed {value!r}: a speed (e.g. 5e-4) or auto") from None
+
+
 def _show(result, options, as_json: bool, output, plot_path) -> None:
     if as_json:
         click.echo(strict_json.dumps(identify_record(result, options)))
@@ -151,21 +164,26 @@ def _print(result, output, plot_path, window=None) -> None:
         click.echo(f"filter: {result.k_choice.reason}")
     else:
         click.echo(f"filter: k = {result.k:g} s")
-    click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''}")
-    click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>11} {'systematic':>11} {'95 % interval (total)':>32}")
+    u = result.units
+    if result.min_speed_choice is not None:
+        click.echo(f"selection: {result.min_speed_choice.reason}")
+    click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''} "
+               f"({u.kind} axis: x [{u.position}], u and F [{u.force}], b [{u.inertia}])")
+    click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>11} {'systematic':>11} {'95 % interval (total)':>32}  unit")
     systematic = result.uncertainty.systematic if result.uncertainty is not None else {}
     for name, value in result.parameters.items():
         lo, hi = result.interval95[name]
         se = result.stderr[name]
         interval = f"[{lo:.6g}, {hi:.6g}]" if math.isfinite(se) else "-"
-        click.echo(f"{name:<28} {value:>14.6g} {se:>11.3g} {systematic.get(name, 0.0):>11.3g} {interval:>32}")
+        click.echo(f"{name:<28} {value:>14.6g} {se:>11.3g} {systematic.get(name, 0.0):>11.3g} {interval:>32}  "
+                   f"{u.of_parameter(name) or '-'}")
     click.echo("  (total = t_0.975 stderr + systematic: the refits at 2 k, with the velocity estimate at 2 k_v and "
                "on a stricter selection near zero velocity, and the predicted noise bias of b; docs/identify.md)")
-    click.echo(f"relative force error {100 * result.relative_force_error:.4g} %, residual rms "
-               f"{result.residual_rms:.4g} N, condition {result.condition:.4g}")
+    click.echo(f"relative {u.force_name} error {100 * result.relative_force_error:.4g} %, residual rms "
+               f"{result.residual_rms:.4g} {u.force}, condition {result.condition:.4g}")
     for v in result.validation:
-        click.echo(f"validation on {display(v.log)}: relative force error {100 * v.relative_force_error:.4g} %, "
-                   f"residual rms {v.residual_rms:.4g} N ({v.samples} samples)")
+        click.echo(f"validation on {display(v.log)}: relative {u.force_name} error {100 * v.relative_force_error:.4g} %, "
+                   f"residual rms {v.residual_rms:.4g} {u.force} ({v.samples} samples)")
     for w in result.warnings:
         click.echo(f"warning: {escape(redact_text(w))}")
     for path in (output, plot_path):

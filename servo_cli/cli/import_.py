@@ -14,7 +14,7 @@ from servo_cli.common.parameters import check_values
 from servo_cli.log.importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
 from servo_cli.common.outputs import check_output
 from servo_cli.common.model_file import read_model
-from servo_cli.cli.options import window_options
+from servo_cli.cli.options import units_option, window_options
 from servo_cli.log.window import TimeWindow
 
 def _check_scales(position_scale, voltage_gain, encoder_resolution) -> None:
@@ -37,9 +37,10 @@ def _check_usage(kind: str, emps: bool, names: dict, gain_var, csv_only: dict) -
             raise click.UsageError("--gain-var names a .mat variable; for a CSV give --voltage-gain")
         missing = [f"--{role}" for role in ("time", "position", "voltage") if names[role] is None]
         if missing:
-            raise click.UsageError(f"a CSV import needs {', '.join(missing)} (the header names of the columns)")
-    elif any(v is not None for v in csv_only.values()):
-        raise click.UsageError("--delimiter, --skip-rows and --time-scale apply to CSV files only")
+            raise click.UsageError(f"a CSV import needs {', '.join(missing)} (the header names of the columns, or "
+                                   f"their numbers from 1)")
+    elif any(v is not None for key, v in csv_only.items() if key != "header") or csv_only["header"] is False:
+        raise click.UsageError("--delimiter, --skip-rows, --time-scale and --no-header apply to CSV files only")
 
 
 def _in_context(path: str, func, *args, **kwargs):
@@ -94,6 +95,9 @@ Examples:
       --voltage u_V --a -123 --b 0.69 -o run.mcap
   servo-cli import scope.csv --time Time --position Position --voltage Voltage -o scope.mcap
       (a drive-scope export: "Time;Position;Voltage", a units row "[ms];[mm];[V]", "0,125")
+  servo-cli import joint.csv --no-header --time 1 --position 2 --voltage 14 --voltage-gain 10 \
+      --units rotary -o joint.mcap
+      (no header row: columns by number from 1; a motor current [A] times 10 N m/A is the torque)
 
 \b
 The log has one topic, /drive (servo_uio/msg/DriveSample): position [m] = the recorded
@@ -101,7 +105,10 @@ position x --position-scale; voltage = the recorded input as recorded (the plant
 --voltage-gain x voltage; the gain is kept in the metadata); encoder_counts = 0 unless
 --counts or --encoder-resolution is given. log_time = round((t - t0) 1e9) ns.
 .mat files (MATLAB v4-v7, needs scipy) default to the EMPS names t, qm, vir and the gain
-variable gtau; CSV files need --time, --position and --voltage (header names).
+variable gtau; CSV files need --time, --position and --voltage (header names, or column numbers
+from 1; --no-header: a file without a header row, numbers only).
+--units rotary: the position is an angle [rad] and the plant input a torque [N m] (kept in the
+log's axis_units metadata: identify, replay and plot print rad, N m, kg m^2); default linear.
 CSV: lines starting with # are comments; a units row under the header is detected (its time
 unit, s/ms/us/ns, scales the time; or --time-scale; --skip-rows N skips N lines instead); the
 delimiter (, ; tab | or whitespace) and a decimal comma are detected; read in blocks; an
@@ -117,16 +124,21 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.option("--format", "kind", type=click.Choice(["auto", "mat", "csv"]), default="auto", show_default=True,
               help="Input format (auto: .mat is MATLAB, anything else CSV).")
 @click.option("--emps", is_flag=True, help="EMPS benchmark preset (names, published parameters, attribution).")
-@click.option("--time", "time_name", default=None, help="Time variable/column [s] (.mat default: t).")
+@click.option("--time", "time_name", default=None, help="Time variable/column (name or number from 1) [s] "
+                                                        "(.mat default: t).")
 @click.option("--position", "position_name", default=None, help="Position variable/column (.mat default: qm).")
-@click.option("--voltage", "voltage_name", default=None, help="Voltage variable/column (.mat default: vir).")
+@click.option("--voltage", "voltage_name", default=None,
+              help="Voltage (plant input) variable/column (.mat default: vir), e.g. a motor current.")
 @click.option("--counts", "counts_name", default=None, help="Integer encoder counts variable/column (optional).")
+@click.option("--no-header", "no_header", is_flag=True,
+              help="CSV: the file has no header row; --time/--position/--voltage/--counts are column numbers from 1.")
 @click.option("--gain-var", default=None,
               help="Scalar .mat variable holding the voltage gain (default: gtau; 'none' for a gain of 1).")
 @click.option("--voltage-gain", type=float, default=None,
-              help="Plant input per unit of the recorded voltage, e.g. N/V (overrides --gain-var; CSV default 1).")
+              help="Plant input per unit of the recorded voltage, e.g. N/V, or N m/A for a motor current (a torque "
+                   "constant) (overrides --gain-var; CSV default 1).")
 @click.option("--position-scale", type=float, default=None,
-              help="Metres per unit of the recorded position (default 1; applied on import).")
+              help="Metres (rotary: radians) per unit of the recorded position (default 1; applied on import).")
 @click.option("--encoder-resolution", type=float, default=None,
               help="Metres per encoder count: fill encoder_counts = round(position / resolution).")
 @click.option("--delimiter", default=None, help="CSV delimiter (default: detected; ' ' for whitespace).")
@@ -138,15 +150,17 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
               help="Model file (servo-cli identify -o): a and b from its [plant] table (--a/--b override).")
 @window_options("Import")
+@units_option(help="Axis kind written to the log's axis_units metadata: linear (m, N; the default) or rotary "
+                   "(rad, N m).")
 @_parameter_options
-def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name,
+def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name, no_header,
                    gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, skip_rows, time_scale,
-                   attribution, model_path, start, end, **params):
+                   attribution, model_path, start, end, units, **params):
     """Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for replay."""
     if kind == "auto":
         kind = "mat" if file.lower().endswith(".mat") else "csv"
     names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name}
-    csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale}
+    csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale, "header": not no_header}
     _check_usage(kind, emps, names, gain_var, csv_only)
     params.update(_model_plant(model_path, params))
     check_values(params)  # the rules replay applies; those on the sample time once it is read
@@ -156,6 +170,8 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
     options: dict = dict(EMPS) if emps else {}
     if window is not None:
         options["window"] = window
+    if units is not None:
+        options["units"] = units
     given = {
         "position_scale": position_scale, "encoder_resolution": encoder_resolution,
         "attribution": attribution, "voltage_gain": voltage_gain, **params,

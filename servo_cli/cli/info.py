@@ -12,6 +12,7 @@ from servo_cli.common.redact import display, escape, redact_text
 from servo_cli.log import LogReader
 from servo_cli.log.damage import damage_message
 from servo_cli.log.info import summarize_log
+from servo_cli.cli.options import units_option
 
 
 @click.command(epilog="""\b
@@ -30,10 +31,11 @@ is read up to its cut with one warning line; --check then exits 1.""")
               help="Also read the whole file: decompress every chunk, check its CRC, its records and "
                    "the message counts, and the data-section CRC (exit 1 on the first problem, or "
                    "if the log is truncated).")
+@units_option()
 @click.pass_context
-def info(ctx, log, as_json, check):
+def info(ctx, log, as_json, check, units):
     """Duration, rate, topics with message counts, and the run's parameters."""
-    s = summarize_log(log)
+    s = summarize_log(log, units)
     checked = None
     if check:
         with LogReader(log) as reader:
@@ -60,6 +62,8 @@ def _print_text(s) -> None:
         click.echo(f"rosbag2: {len(s.files)} files: {', '.join(display(os.path.basename(f)) for f in s.files)}")
     rate = f"{s.rate_hz:g} Hz" if s.rate_hz else "n/a"
     click.echo(f"duration {s.duration:.6g} s, rate {rate}, {s.chunks} chunks")
+    u = s.units
+    click.echo(f"axis: {u.kind} (position [{u.position}], plant input and F [{u.force}], b [{u.inertia}])")
     click.echo(f"{'topic':<20} {'schema':<34} {'encoding':<9} {'messages':>10}")
     for t in s.topics:
         count = "?" if t.messages is None else str(t.messages)

@@ -117,3 +117,20 @@ def fail_if_any_failed(rows: Sequence[dict], *, as_json: bool) -> None:
     if failed:
         raise ServoCliError(f"{len(failed)} of {len(rows)} logs failed"  # (app.main redacts and escapes)
                             + (f" (first: {failed[0]['source']}: {failed[0]['error']})" if as_json else ""))
+
+
+def _check_units(ctx, param, value):
+    """``--units``: linear or rotary (a one-line error for another name, before any work)."""
+    if value is None:
+        return None
+    from servo_cli.common.units import axis_units
+
+    return axis_units(value.strip().lower()).kind
+
+
+def units_option(help: str | None = None):
+    """``--units linear|rotary``: the axis kind (servo_cli.common.units), overriding the log's
+    ``axis_units`` metadata; ``help`` replaces the default help text."""
+    return click.option("--units", "units", default=None, metavar="linear|rotary", callback=_check_units,
+                        help=help or "Axis kind: linear (m, N, kg) or rotary (rad, N m, kg m^2); default: the "
+                                     "log's axis_units metadata (absent: linear).")

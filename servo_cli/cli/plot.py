@@ -8,7 +8,7 @@ import click
 from servo_cli.common.redact import display
 
 from servo_cli.common.errors import ServoCliError
-from servo_cli.cli.options import window_options
+from servo_cli.cli.options import units_option, window_options
 from servo_cli.common.outputs import atomic_file, check_output
 from servo_cli.log.window import TimeWindow
 from servo_cli.replay.plots import PlotOptions, inspect_log, plot_log
@@ -57,8 +57,9 @@ sample; the time axis stays the log's).""")
 @click.option("--position-scale", type=float, default=None, help="Metres per logged unit.")
 @click.option("--voltage-gain", type=float, default=None, help="The plant's input per logged voltage unit.")
 @window_options("Draw")
+@units_option()
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_gain, start, end, force):
+def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_gain, start, end, units, force):
     """Draw a figure of any log: a simulation (the paper's figure 1), a replay's estimates, a recording."""
     check_output(output, force=force, inputs=(log,))
     fmt = _image_format(output)
@@ -66,7 +67,8 @@ def plot(log, output, zoom, position, voltage, truth, position_scale, voltage_ga
         raise ServoCliError(f"--zoom: the window must have end > start, got {zoom[0]:g} {zoom[1]:g}")
     TimeWindow.of(start, end)  # checked before the log is read
     options = PlotOptions(zoom=zoom, position=position, voltage=voltage, truth=truth,
-                          position_scale=position_scale, voltage_gain=voltage_gain, start=start, end=end)
+                          position_scale=position_scale, voltage_gain=voltage_gain, start=start, end=end,
+                          units=units)
     inspect_log(log)  # reads the log's summary: a bad file fails before the output is opened
     import matplotlib
 

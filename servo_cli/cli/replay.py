@@ -16,7 +16,8 @@ from servo_cli.common.progress import Progress
 from servo_cli.replay.pipeline import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.output import output_kind
 from servo_cli.replay.fleet import write_summary
-from servo_cli.cli.options import check_summary, fail_if_any_failed, parallel_options, parse_estimators, window_options
+from servo_cli.cli.options import (check_summary, fail_if_any_failed, parallel_options, parse_estimators, units_option,
+                                   window_options)
 from servo_cli.log.window import TimeWindow
 
 
@@ -88,13 +89,14 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--max-voltage", type=float, default=1e6, show_default=True,
               help="A sample with |voltage| (after the gain) above this is bad, likewise.")
 @window_options("Replay")
+@units_option()
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
                    model_path, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, start, end,
-                   as_json, workers, scheduler, backend, quiet):
+                   units, as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
     TimeWindow.of(start, end)  # checked before any log is read
@@ -105,7 +107,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         position_scale=position_scale, voltage_gain=voltage_gain,
         parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
-        max_position=max_position, max_voltage=max_voltage, model=model, start=start, end=end,
+        max_position=max_position, max_voltage=max_voltage, model=model, start=start, end=end, units=units,
     )
     if len(paths) > 1 or summary is not None:
         _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min,
@@ -170,14 +172,15 @@ def _print_timing_and_samples(result) -> None:
 
 def _print_tables(result, t_min: float) -> None:
     since = f"t >= {t_min:g} s" + (" after the window's start" if result.window is not None else "")
+    f = result.units.force
     if result.estimate_stats:
         click.echo(f"estimates of F, {since}:")
-        click.echo(f"{'estimator':<10} {'mean [N]':>12} {'rms [N]':>12} {'min [N]':>12} {'max [N]':>12}")
+        click.echo(f"{'estimator':<10} {f'mean [{f}]':>12} {f'rms [{f}]':>12} {f'min [{f}]':>12} {f'max [{f}]':>12}")
         for name, m in result.estimate_stats.items():
             click.echo(f"{name:<10} {m['mean']:>12.4f} {m['rms']:>12.4f} {m['min']:>12.4f} {m['max']:>12.4f}")
     if result.metrics:
         click.echo(f"against the true F ({result.truth}), {since}:")
-        click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")
+        click.echo(f"{'estimator':<10} {f'rms(F-F_hat) [{f}]':>18} {f'max|F-F_hat| [{f}]':>18}")
         for name, m in result.metrics.items():
             click.echo(f"{name:<10} {m['rms']:>18.4f} {m['max']:>18.4f}")
 

@@ -44,6 +44,7 @@ from servo_cli.common.outputs import atomic_file
 from servo_cli.common.parameters import BOUNDS, in_bounds, number, rule_of
 from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
 from servo_cli.common.position_force import PositionForceTerm, from_toml, toml_lines
+from servo_cli.common.units import KINDS as UNIT_KINDS
 
 PLANT_TABLE = "plant"
 INFO_TABLE = "identification"
@@ -52,8 +53,8 @@ PLANT_KEYS = ("a", "b", "friction_static", "friction_coulomb", "stribeck_velocit
               "ripple_amplitude", "ripple_omega", "ripple_phase")
 REQUIRED = ("a", "b")
 #: Keys of the [identification] table (written by servo-cli identify; descriptive).
-INFO_KEYS = ("friction", "ripple", "offset", "friction_viscous_positive", "friction_coulomb_positive",
-             "friction_viscous_negative", "friction_coulomb_negative", "source", "k", "sample_time", "min_speed",
+INFO_KEYS = ("units", "friction", "ripple", "offset", "friction_viscous_positive", "friction_coulomb_positive",
+             "friction_viscous_negative", "friction_coulomb_negative", "source", "k", "sample_time", "min_speed", "min_speed_choice",
              "relative_force_error", "residual_rms", "condition", "samples_used", "blocks", "warnings",
              "validation_logs", "validation_relative_force_error", "k_choice", "timing", "runs", "stderr",
              "systematic", "interval95_statistical", "interval95")
@@ -78,6 +79,8 @@ def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
     unknown = sorted(set(info) - set(INFO_KEYS))
     if unknown:
         raise ServoCliError(f"{path}: unknown key {unknown[0]!r} in [{INFO_TABLE}]")
+    if "units" in info and info["units"] not in UNIT_KINDS:
+        raise ServoCliError(f"{path}: [{INFO_TABLE}] units = {info['units']!r}: expected linear or rotary")
     terms = from_toml(data[POSITION_FORCE_TABLE], path) if POSITION_FORCE_TABLE in data else ()
     return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info, POSITION_FORCE_TABLE: terms}
 

@@ -30,7 +30,9 @@ from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify import uncertainty
+from servo_cli.identify import min_speed as min_speed_mod
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
+from servo_cli.common.units import AxisUnits, LINEAR, units_of_metadata
 from servo_cli.identify.uncertainty import REFIT_SAMPLES, STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
 from servo_cli.log.position_noise import stated_resolution
 from servo_cli.identify.filters import MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows, SignalFilters, filter_columns
@@ -42,8 +44,6 @@ from servo_cli.replay.timing import PROBE_INTERVALS, REGULAR_TOLERANCE, probe_dt
 
 #: Default filter constant, in sample times.
 DEFAULT_K_SAMPLES = 10
-#: Default speed below which the friction model is taken as invalid [m/s].
-DEFAULT_MIN_SPEED = 5e-4
 #: The residual-periodicity check runs on the first this many filtered rows.
 KEEP_LIMIT = 50_000
 #: Warn when a 95 % interval's half-width exceeds this share of the value (b, a; friction: 2x).
@@ -60,7 +60,7 @@ class IdentifyOptions:
     friction: str = "coulomb"
     ripple: bool = False
     k: float | None = None  # filter constant [s]; default DEFAULT_K_SAMPLES dt
-    min_speed: float = DEFAULT_MIN_SPEED
+    min_speed: float | None = None  # [m/s or rad/s]; None: derived from the log (servo_cli.identify.min_speed)
     max_low_weight: float = MAX_LOW_WEIGHT  # share of a filtered sample's weight from |v| < min_speed
     block_seconds: float | None = None  # default 50 k
     position: str | None = None
@@ -72,6 +72,7 @@ class IdentifyOptions:
     check_periodicity: bool = True  # without --ripple: warn when the residual is periodic in x
     start: float | None = None  # [s] from the log's start: the window's first time (replay's --start)
     end: float | None = None  # [s] from the log's start: the window's last time (replay's --end)
+    units: str | None = None  # "linear" or "rotary" (--units); None: the log's axis_units metadata
 
 
 @dataclass
@@ -116,6 +117,8 @@ class IdentifyResult:
     timing: dict = field(default_factory=dict)
     k_choice: KChoice | None = None
     runs: list[str] = field(default_factory=list)
+    units: AxisUnits = LINEAR
+    min_speed_choice: min_speed_mod.MinSpeedChoice | None = None
 
     def statistical_interval95(self) -> dict[str, tuple[float, float]]:
         """``value +- t stderr``: the random part alone."""
@@ -140,7 +143,9 @@ class IdentifyResult:
             "fit": {"relative_force_error": self.relative_force_error, "residual_rms": self.residual_rms,
                     "condition": self.condition, "samples": self.samples, "samples_used": self.samples_used,
                     "blocks": self.blocks},
-            "filter": {"k": self.k, "dt": self.dt, "min_speed": self.min_speed},
+            "filter": {"k": self.k, "dt": self.dt, "min_speed": self.min_speed,
+                       **(self.min_speed_choice.as_dict() if self.min_speed_choice is not None else {})},
+            "units": self.units.as_dict(),
             "validation": [v.as_dict() for v in self.validation],
             "excluded": list(self.excluded),
             "warnings": list(self.warnings),
@@ -217,8 +222,9 @@ class _Reader:
 
     def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool = False,
                  path: str = "log", *, variants: bool = False, choose: bool | None = None,
-                 strict: bool | None = None) -> None:
+                 strict: bool | None = None, units: AxisUnits = LINEAR) -> None:
         self.model, self.options, self.keep, self.required = model, options, keep, required
+        self.units = units
         self.path = path
         self.variants = variants
         #: choose k from the log's head when --k is not given (and report the noise bias when it is)
@@ -238,6 +244,9 @@ class _Reader:
         self.kept = 0  # rows kept
         self.dt, self.block = None, None
         self.k = options.k
+        #: the speed threshold: --min-speed, or derived from the log's head (min_speed.derive)
+        self.min_speed_choice = (min_speed_mod.given(options.min_speed, units.velocity)
+                                 if options.min_speed is not None else None)
         self.t0 = None
         self.last_t = None
         self.last_u = 0.0
@@ -257,22 +266,30 @@ class _Reader:
         self._raw_kept = 0
 
     def prepare(self, dt: float | None, duration: float = math.inf, resolution: float | None = None,
-                path: str | None = None) -> None:
+                path: str | None = None, units: AxisUnits | None = None) -> None:
         """What the log says before its samples: the sample time (its metadata's, or None: probed),
-        its duration and stated encoder resolution (for the choice of k). Filters start here
-        when nothing needs the log's head."""
+        its duration and stated encoder resolution (for the choice of k), its axis units. Filters
+        start here when nothing needs the log's head."""
         self.path = path or self.path
         self.duration, self.resolution = duration, resolution
         if self.filters is not None:
             return
+        if units is not None:
+            self.units = units
+            if self.options.min_speed is not None:
+                self.min_speed_choice = min_speed_mod.given(self.options.min_speed, units.velocity)
         self.dt = dt
         self.dt_source = "metadata" if dt is not None else "probe"
         # what must be known before filtering: the sample time, and k (or the predicted noise
         # bias at the given k): both from the log's head
-        head = HEAD_SAMPLES if self.choose else 0
+        head = HEAD_SAMPLES if self.choose or self.min_speed_choice is None else 0
         self._need = head if dt is not None else max(PROBE_INTERVALS, head)
-        if dt is not None and not self.choose:
+        if dt is not None and not head:
             self.start(dt, self.k if self.k is not None else DEFAULT_K_SAMPLES * dt)
+
+    @property
+    def min_speed(self) -> float:
+        return self.min_speed_choice.min_speed
 
     def start(self, dt: float, k: float) -> None:
         if not (math.isfinite(k) and k >= dt):
@@ -280,15 +297,15 @@ class _Reader:
         self.dt, self.k = dt, k
         self.block = self.options.block_seconds or 50 * self.k
         opts = self.options
-        strict = (STRICT_SPEED_FACTOR * opts.min_speed, opts.max_low_weight / STRICT_WEIGHT_DIVISOR) if self.strict else None
-        self.filters = SignalFilters(self.model, k=k, dt=dt, min_speed=opts.min_speed,
+        strict = (STRICT_SPEED_FACTOR * self.min_speed, opts.max_low_weight / STRICT_WEIGHT_DIVISOR) if self.strict else None
+        self.filters = SignalFilters(self.model, k=k, dt=dt, min_speed=self.min_speed,
                                      max_low_weight=opts.max_low_weight, strict=strict)
         p = len(self.model.column_names())
         self.sums = BlockSums(p)
         if self.variants:
             self.sums_strict = BlockSums(p)
             self.sums_head = BlockSums(p)
-            common = dict(dt=dt, min_speed=opts.min_speed, max_low_weight=opts.max_low_weight)
+            common = dict(dt=dt, min_speed=self.min_speed, max_low_weight=opts.max_low_weight)
             self.refits = {
                 "k": _Variant(SignalFilters(self.model, k=2 * k, **common), BlockSums(p)),
                 "velocity": _Variant(SignalFilters(self.model, k=k, velocity_samples=2 * VELOCITY_K_SAMPLES,
@@ -333,12 +350,18 @@ class _Reader:
         if self.dt is None:
             self.dt = probe_dt((b["log_time"] for b in self._waiting), self.path, "the position topic").dt
         dt = self.dt
+        segments = _head_segments(self._waiting, dt) if self.choose or self.min_speed_choice is None else []
         if self.choose:
-            segments = _head_segments(self._waiting, dt)
-            self.k_choice = choose_k(segments, dt, self.duration, self.k, self.resolution)
+            self.k_choice = choose_k(segments, dt, self.duration, self.k, self.resolution, self.units.position)
             k = self.k_choice.k
         else:
             k = self.k if self.k is not None else DEFAULT_K_SAMPLES * dt
+        if self.min_speed_choice is None:
+            noise = self.k_choice.noise if self.k_choice is not None else None
+            self.min_speed_choice = min_speed_mod.derive(segments, dt, noise, self.resolution, self.units.velocity)
+            if self.min_speed_choice is None:
+                raise ServoCliError(f"{self.path}: no motion in the log's first {self._waited} samples to derive "
+                                    f"--min-speed from (give --min-speed)")
         self.start(dt, k)
         waiting, self._waiting = self._waiting, []
         for b in waiting:
@@ -440,6 +463,7 @@ class _LogInfo:
     dt: float | None
     duration: float
     resolution: float | None
+    units: AxisUnits = LINEAR
 
 
 def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
@@ -447,6 +471,10 @@ def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
         meta = reader.metadata.get(topics.METADATA_NAME, {})
         duration = max(reader.end_time - reader.start_time, 0) * 1e-9
     position = options.position or meta.get("position_topic")
+    try:
+        units = units_of_metadata(meta, options.units)
+    except ServoCliError as exc:
+        raise ServoCliError(f"{path}: {exc}") from None
     try:
         dt = float(meta["sample_time"]) if "sample_time" in meta else None
     except ValueError:
@@ -462,11 +490,11 @@ def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
     ropts = ReplayOptions(estimators=("uio",), position=position, voltage=options.voltage,
                           position_scale=options.position_scale, voltage_gain=options.voltage_gain,
                           parameters=ReplayParameters(a=0.0, b=1.0, k=1e3), uio_form="velocity", t_min=0.0,
-                          start=options.start, end=options.end)
+                          start=options.start, end=options.end, units=units.kind)
     if options.end is not None or options.start is not None:  # the window's length, at most
         duration = max(0.0, min(duration, options.end if options.end is not None else duration)
                        - (options.start or 0.0))
-    return _LogInfo(ropts, dt, duration, resolution)
+    return _LogInfo(ropts, dt, duration, resolution, units)
 
 
 def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
@@ -478,7 +506,7 @@ def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
     info = _replay_options(path, options)
     infos = [_replay_options(os.fspath(other), options) for other in also]
     reader = reader if reader is not None else _Reader(model, options, keep, required, path=path, variants=variants)
-    reader.prepare(info.dt, info.duration + sum(i.duration for i in infos), info.resolution, path)
+    reader.prepare(info.dt, info.duration + sum(i.duration for i in infos), info.resolution, path, info.units)
     results = [replay(path, info.ropts, sink=reader, on_progress=on_progress)]
     reader.finish()
     for other, info in zip(also, infos):
@@ -505,9 +533,10 @@ def _check_log(path: str, rd: _Reader, options: IdentifyOptions) -> None:
     p = rd.sums.p
     if rd.u_max - rd.u_min <= 0:
         raise ServoCliError(f"{path}: the voltage never changes ({rd.u_min:g}): nothing to identify")
-    if rd.max_speed < options.min_speed:
-        raise ServoCliError(f"{path}: no motion (largest speed {rd.max_speed:.3g} m/s, below --min-speed "
-                            f"{options.min_speed:g} m/s)")
+    v = rd.units.velocity
+    if rd.max_speed < rd.min_speed:
+        raise ServoCliError(f"{path}: no motion (largest speed {rd.max_speed:.3g} {v}, below --min-speed "
+                            f"{rd.min_speed:g} {v})")
     need = max(20 * p, int(math.ceil(2 * DEFAULT_K_SAMPLES * 8)))
     if rd.sums.samples < need or rd.sums.blocks < 4:
         raise ServoCliError(
@@ -561,15 +590,17 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
     return FrictionModel("stribeck", math.exp(best), model.ripple_omega)
 
 
-def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float, causes=()) -> list[str]:
+def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float, causes=(),
+              units: AxisUnits = LINEAR) -> list[str]:
     """The identifiability warnings; ``causes``: the diagnosis of a poor fit (its messages are
     warnings too, and they replace the guess at the cause of a wide interval of b or a)."""
     out = []
+    what = "a mass" if units.kind == "linear" else "an inertia"
     if fit.rank_deficient:
         out.append(f"the regression is singular or nearly so (condition {fit.condition:.3g}): the log does not "
                    f"excite every parameter; the estimates are a minimum-norm solution")
     if values["b"] <= 0:
-        out.append(f"b = {values['b']:.4g} is not a mass (<= 0): a force the model lacks (an external load?) "
+        out.append(f"b = {values['b']:.4g} is not {what} (<= 0): a {units.force_name} the model lacks (an external load?) "
                    f"is correlated with the acceleration; the parameters are not physical")
     if values["a"] > 0:
         out.append(f"a = {values['a']:.4g} > 0 is a negative damping: a force the model lacks is correlated "
@@ -603,7 +634,7 @@ def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: flo
 def _check_options(options: IdentifyOptions) -> None:
     if options.friction not in FRICTION_MODELS:
         raise ServoCliError(f"unknown friction model {options.friction!r}: choose {', '.join(FRICTION_MODELS)}")
-    if not (math.isfinite(options.min_speed) and options.min_speed > 0):
+    if options.min_speed is not None and not (math.isfinite(options.min_speed) and options.min_speed > 0):
         raise ServoCliError(f"invalid --min-speed {options.min_speed!r}: must be finite and > 0")
     if not (math.isfinite(options.max_low_weight) and 0 < options.max_low_weight <= 1):
         raise ServoCliError(f"invalid --max-low-weight {options.max_low_weight!r}: must be in (0, 1]")
@@ -655,12 +686,12 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     head = sig.head(KEEP_LIMIT) if sig is not None else None
     causes = (diagnosis_mod.diagnosis(model, head, k, dt, block, _sums_from_signals)
               if head is not None and diagnosis_mod.is_poor(values, errors, t, fit.relative_error) else [])
-    warnings = _warnings(model, fit, values, errors, t, causes) + fit_warnings
+    warnings = _warnings(model, fit, values, errors, t, causes, rd.units) + fit_warnings
     warnings += rd.k_choice.warnings if rd.k_choice is not None else []
     warnings += refit_warnings
     if not options.ripple and options.check_periodicity and head is not None:
         warnings += [w for w in (ripple_mod.periodicity_warning(model, head, k, dt, block, fit,
-                                                                _sums_from_signals),) if w]
+                                                                _sums_from_signals, rd.units),) if w]
     excluded = []
     for run, replayed in zip(runs, replays):
         excluded += [{**e, "log": run} if len(runs) > 1 else e for e in _excluded(replayed)]
@@ -669,11 +700,12 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         source=redact(path), friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
         interval95={n: unc.interval(n, v) for n, v in values.items()},
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
-        samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
+        samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=rd.min_speed,
         warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model,
         theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
-        uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs,
+        uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs, units=rd.units,
+        min_speed_choice=rd.min_speed_choice,
     )
     for other in validate:
         result.validation.append(cross_validate(other, result, options))
@@ -729,7 +761,7 @@ def _uncertainty(model: FrictionModel, values: dict, errors: dict, t: float, rd:
     noise_bias = rd.k_choice.bias if rd.k_choice is not None else None
     unc = uncertainty.combine(values, errors, t, {s: r[0] for s, r in refits.items()}, noise_bias)
     unc.notes += notes
-    strict_speed = STRICT_SPEED_FACTOR * rd.options.min_speed
+    strict_speed = STRICT_SPEED_FACTOR * rd.min_speed
     strict_weight = rd.options.max_low_weight / STRICT_WEIGHT_DIVISOR
     unc.variants = {"k": 2 * rd.k, "velocity_k": 2 * VELOCITY_K_SAMPLES * rd.dt,
                     "selection": {"min_speed": strict_speed, "max_low_weight": strict_weight}}
@@ -771,8 +803,9 @@ def force_error(path: str, model: FrictionModel, theta: np.ndarray, options: Ide
 
 
 def cross_validate(path: str, result: IdentifyResult, options: IdentifyOptions) -> Validation:
-    """The identified model's figures on another log (cross-validation)."""
-    return force_error(path, result.model, result.theta, options, k=result.k)
+    """The identified model's figures on another log (cross-validation; the fit's --min-speed)."""
+    return force_error(path, result.model, result.theta, IdentifyOptions(**{**options.__dict__,
+                                                                            "min_speed": result.min_speed}), k=result.k)
 
 
 def parameters_error(path: str, friction: str, parameters: dict[str, float], options: IdentifyOptions,

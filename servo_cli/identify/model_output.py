@@ -3,22 +3,30 @@ from __future__ import annotations
 
 from servo_cli.common.redact import base_name
 from servo_cli.common.model_file import INFO_TABLE, PLANT_TABLE, check_plant, model_toml
+from servo_cli.common.units import LINEAR, AxisUnits
 
 _PER_DIRECTION = ("friction_viscous_positive", "friction_coulomb_positive", "friction_viscous_negative",
                   "friction_coulomb_negative")
 
-_COMMENTS = {
-    "a": "N s/m: the plant's and the friction's viscous terms, lumped (not separable from data)",
-    "b": "kg: the moving mass",
-    "friction_coulomb": "N",
-    "friction_static": "N",
-    "stribeck_velocity": "m/s",
-    "friction_viscous": "N s/m: 0, lumped into a",
-    "ripple_amplitude": "N",
-    "ripple_omega": "rad/m",
-    "ripple_phase": "rad",
-    "offset": "N: constant force in F_model (simulate's plant has none: not simulated)",
-}
+
+
+def comments(units: AxisUnits = LINEAR) -> dict[str, str]:
+    """The model file's comment of each key, in the axis' units (e.g. ``kg m^2: the inertia``)."""
+    u = units
+    return {
+        "a": f"{u.damping}: the plant's and the friction's viscous terms, lumped (not separable from data)",
+        "b": f"{u.inertia}: {u.inertia_name}",
+        "friction_coulomb": u.force,
+        "friction_static": u.force,
+        "stribeck_velocity": u.velocity,
+        "friction_viscous": f"{u.damping}: 0, lumped into a",
+        "ripple_amplitude": u.force,
+        "ripple_omega": u.spatial_frequency,
+        "ripple_phase": "rad",
+        "offset": f"{u.force}: constant {u.force_name} in F_model (simulate's plant has none: not simulated)",
+        "min_speed": u.velocity,
+        "units": f"the axis kind: x [{u.position}], u and F [{u.force}]",
+    }
 
 
 def plant_parameters(result) -> dict[str, float]:
@@ -38,7 +46,8 @@ def plant_parameters(result) -> dict[str, float]:
 
 def identification_table(result) -> dict:
     p = result.parameters
-    info: dict = {"friction": result.friction, "ripple": result.ripple, "offset": p["offset"]}
+    units = getattr(result, "units", LINEAR)
+    info: dict = {"units": units.kind, "friction": result.friction, "ripple": result.ripple, "offset": p["offset"]}
     for key in _PER_DIRECTION:
         if key in p:
             info[key] = p[key]
@@ -47,6 +56,8 @@ def identification_table(result) -> dict:
         "k": result.k,
         "sample_time": result.dt,
         "min_speed": result.min_speed,
+        **({"min_speed_choice": result.min_speed_choice.reason}
+           if getattr(result, "min_speed_choice", None) is not None else {}),
         "relative_force_error": result.relative_force_error,
         "residual_rms": result.residual_rms,
         "condition": result.condition,
@@ -80,4 +91,6 @@ def model_text(result) -> str:
               f"(friction model {result.friction}{' + ripple' if result.ripple else ''}). [{PLANT_TABLE}]: "
               f"servo-cli simulate's parameter names\n(simulate --config, replay --model, import --model read "
               f"it); [{INFO_TABLE}]: the rest, and how it was fitted\n(simulate ignores it). See docs/identify.md.")
-    return model_toml(plant, identification_table(result), _COMMENTS, header)
+    units = getattr(result, "units", LINEAR)
+    return model_toml(plant, identification_table(result), comments(units), header,
+                      units=(units.position, units.force))

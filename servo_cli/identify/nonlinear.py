@@ -265,7 +265,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     rd, replayed = _read(path, base, options, keep=True, on_progress=progress(0), reader=rd)
     _check_log(path, rd, options)
     k, dt, block = rd.k, rd.dt, rd.block
-    options = dataclasses.replace(options, k=k)  # the later passes at pass 1's k
+    options = dataclasses.replace(options, k=k, min_speed=rd.min_speed)  # the later passes at pass 1's k, min_speed
     info: dict = {"passes": 1}
 
     # The coarse search on the head (in memory, as before on the whole log).

@@ -6,6 +6,7 @@ from typing import IO
 
 import numpy as np
 
+from servo_cli.common.units import LINEAR
 from servo_cli.identify.models import friction_curve
 
 
@@ -20,6 +21,8 @@ def plot_identification(result, fh: IO, *, dpi: int = 110) -> None:
     import matplotlib.pyplot as plt
 
     s = result.signals
+    u = getattr(result, "units", LINEAR)
+    f, F = u.force, u.force_name
     t, y, yhat, used = s["time"], s["force"], s["prediction"], s["used"]
     r = y - yhat
     stride = max(1, t.size // 20000)
@@ -29,22 +32,22 @@ def plot_identification(result, fh: IO, *, dpi: int = 110) -> None:
     a.plot(t[::stride], yhat[::stride], lw=0.8, label="predicted")
     a.plot(t[~used][::stride], y[~used][::stride], ".", ms=1.5, color="0.6", label="not used")
     a.set_xlabel("time [s]")
-    a.set_ylabel("force (filtered) [N]")
-    a.set_title(f"relative force error {100 * result.relative_force_error:.3g} %")
+    a.set_ylabel(f"{F} (filtered) [{f}]")
+    a.set_title(f"relative {F} error {100 * result.relative_force_error:.3g} %")
     a.legend(loc="upper right", fontsize=8)
     v, x = s["velocity"][used], s["position"][used]
     b.plot(v[::stride], r[used][::stride], ".", ms=1.5)
-    b.set_xlabel("velocity [m/s]")
-    b.set_ylabel("residual [N]")
-    b.set_title(f"residual rms {result.residual_rms:.3g} N")
+    b.set_xlabel(f"velocity [{u.velocity}]")
+    b.set_ylabel(f"residual [{f}]")
+    b.set_title(f"residual rms {result.residual_rms:.3g} {f}")
     c.plot(x[::stride], r[used][::stride], ".", ms=1.5)
-    c.set_xlabel("position [m]")
-    c.set_ylabel("residual [N]")
+    c.set_xlabel(f"position [{u.position}]")
+    c.set_ylabel(f"residual [{f}]")
     c.set_title("residual against position (ripple shows here)")
     grid = np.linspace(float(np.min(v)), float(np.max(v)), 801) if len(v) else np.zeros(1)
     d.plot(grid, friction_curve(result.friction, result.parameters, grid), "k", lw=1.2, label="F_model - a v")
-    d.set_xlabel("velocity [m/s]")
-    d.set_ylabel("friction incl. viscous [N]")
+    d.set_xlabel(f"velocity [{u.velocity}]")
+    d.set_ylabel(f"friction incl. viscous [{f}]")
     d.set_title(f"friction model: {result.friction}")
     d.legend(loc="upper left", fontsize=8)
     for ax in axes.flat:

@@ -46,6 +46,7 @@ import math
 import numpy as np
 
 from servo_cli import _core
+from servo_cli.common.units import LINEAR, AxisUnits
 from servo_cli.identify.filters import filter_columns
 from servo_cli.identify.models import FrictionModel
 
@@ -308,12 +309,12 @@ def _agree(one: np.ndarray, other: np.ndarray, tolerance: float) -> bool:
     return bool(np.linalg.norm(one - other) <= tolerance * 0.5 * np.linalg.norm(one + other))
 
 
-def periodicity_warning(model: FrictionModel, sig, k, dt, block, fit, sums_fn) -> str | None:
+def periodicity_warning(model: FrictionModel, sig, k, dt, block, fit, sums_fn, units: AxisUnits = LINEAR) -> str | None:
     """A warning when the residual of ``fit`` is periodic in position (see the module notes)."""
-    return warning_from(periodicity_test(model, sig, k, dt, block, sums_fn))
+    return warning_from(periodicity_test(model, sig, k, dt, block, sums_fn), units)
 
 
-def warning_from(test: dict | None) -> str | None:
+def warning_from(test: dict | None, units: AxisUnits = LINEAR) -> str | None:
     """The warning of :func:`periodicity_test`'s numbers, or ``None``."""
     if test is None or not (test["p"] < FALSE_ALARM and test["share"] >= MIN_SHARE):
         return None
@@ -325,6 +326,8 @@ def warning_from(test: dict | None) -> str | None:
             and _agree(test["fast"], test["slow"], SPEED_AGREEMENT)):
         return None
     omega, amp, share = test["omega"], math.hypot(*test["coef"]), test["share"]
-    return (f"the residual is periodic in position: omega = {omega:.6g} rad/m (period {2 * math.pi / omega * 1e3:.4g} mm), "
-            f"amplitude {amp:.3g} N, {100 * share:.3g} % of the residual sum of squares (p = {test['p']:.2g}, "
+    period = 2 * math.pi / omega
+    period = f"{period * 1e3:.4g} mm" if units.kind == "linear" else f"{period:.4g} rad"
+    return (f"the residual is periodic in position: omega = {omega:.6g} {units.spatial_frequency} (period {period}), "
+            f"amplitude {amp:.3g} {units.force}, {100 * share:.3g} % of the residual sum of squares (p = {test['p']:.2g}, "
             f"scan maximum under sign flips of the blocks); identify with --ripple")

@@ -60,6 +60,8 @@ from servo_cli.log.errors import one_line
 from servo_cli.common.redact import base_name
 from servo_cli.common.parameters import check_sample_time, check_values
 from servo_cli.log import LogWriter, topics
+from servo_cli.log.csv_columns import numbered_names, resolve_column
+from servo_cli.common.units import METADATA_KEY, axis_units as axis_units_of
 from servo_cli.log.window import TimeWindow
 
 __all__ = [
@@ -212,6 +214,7 @@ def import_metadata(
     parameters: Mapping[str, float],
     encoder_resolution: float | None = None,
     attribution: str | None = None,
+    axis_units: str = "linear",
 ) -> dict[str, str]:
     """The ``servo_uio`` metadata record of an imported log (numbers as ``repr`` of floats).
 
@@ -221,7 +224,9 @@ def import_metadata(
     ``source_position_scale`` (the factor applied), ``sample_time`` [s], ``position_topic``,
     ``voltage_topic``, ``voltage_convention``, ``voltage_gain`` (plant input per logged voltage
     unit), ``position_scale`` (``"1.0"``: already applied), and when given ``a``, ``b``, ``k``,
-    ``p``, ``L``, ``sigma``, ``smo_k``, ``encoder_resolution`` [m per count], ``attribution``.
+    ``p``, ``L``, ``sigma``, ``smo_k``, ``encoder_resolution`` [m per count], ``attribution``, and
+    ``axis_units`` (``linear`` or ``rotary``: :mod:`servo_cli.common.units`; the position in m or
+    rad, the plant input in N or N m).
     """
     meta = {
         "format_version": FORMAT_VERSION,
@@ -236,6 +241,7 @@ def import_metadata(
         "voltage_convention": "applied from this sample's time on (zero-order hold)",
         "voltage_gain": repr(float(voltage_gain)),
         "position_scale": "1.0",
+        METADATA_KEY: axis_units_of(axis_units).kind,
     }
     for key in ESTIMATOR_KEYS:
         if key in parameters:
@@ -262,6 +268,7 @@ class _Spec:
     attribution: str | None
     library: str | None
     parameters: dict
+    units: str = "linear"
 
 
 class _Locator:
@@ -484,6 +491,7 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
         source_file=spec.source_file, sample_time=dt, voltage_gain=spec.voltage_gain,
         position_scale=spec.position_scale, start_time=float(checks.t0), signals=spec.signals,
         parameters=spec.parameters, encoder_resolution=spec.encoder_resolution, attribution=spec.attribution,
+        axis_units=spec.units,
     )
     out = os.fspath(output)
     with LogWriter(out, library=spec.library) as log:
@@ -507,8 +515,9 @@ def _window_record(window: TimeWindow | None, checks: _Checks) -> dict | None:
 
 
 def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given, encoder_resolution, attribution,
-               library, parameters) -> _Spec:
+               library, parameters, units: str | None = None) -> _Spec:
     """Validates everything but the samples (before any is read)."""
+    units = axis_units_of(units).kind
     unknown = sorted(set(parameters) - set(ESTIMATOR_KEYS))
     if unknown:
         raise TypeError(f"unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(ESTIMATOR_KEYS)}")
@@ -526,7 +535,7 @@ def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given,
             raise ServoCliError("invalid parameter 'encoder_resolution': must be > 0")
     signals = dict(signals or {"time": "time", "position": "position", "voltage": "voltage"})
     return _Spec(source_file, signals, position_scale, voltage_gain, encoder_resolution, counts_given, attribution,
-                 library, given)
+                 library, given, units)
 
 
 def import_arrays(
@@ -544,6 +553,7 @@ def import_arrays(
     attribution: str | None = None,
     library: str | None = None,
     window: TimeWindow | None = None,
+    units: str | None = None,
     **parameters: float | None,
 ) -> ImportResult:
     """Writes arrays of recorded samples as a log at ``output`` (atomically).
@@ -570,12 +580,14 @@ def import_arrays(
     window : TimeWindow, optional
         Only the samples from ``start`` to ``end`` seconds after the first (both included); the
         log's times stay from the first sample of the recording (:class:`_RowWindow`).
+    units : str, optional
+        ``"linear"`` (default: m, N) or ``"rotary"`` (rad, N m): the ``axis_units`` metadata.
     **parameters :
         ``a``, ``b``, ``k``, ``p``, ``L``, ``sigma``, ``smo_k`` (``None`` = not given), checked
         by the rules replay applies (:mod:`servo_cli.common.parameters`).
     """
     spec = _make_spec(source_file, signals, position_scale, voltage_gain, counts is not None, encoder_resolution,
-                      attribution, library, parameters)
+                      attribution, library, parameters, units)
     sig = spec.signals
     t = _vector(sig.get("time", "time"), time, "time signal").astype(np.float64)
     x = _vector(sig.get("position", "position"), position, "position signal").astype(np.float64)
@@ -669,6 +681,7 @@ def import_mat(
     smo_k: float | None = None,
     library: str | None = None,
     window: TimeWindow | None = None,
+    units: str | None = None,
 ) -> ImportResult:
     """Imports a MATLAB (v4 to v7, not v7.3) ``.mat`` file into a log (needs scipy).
 
@@ -706,7 +719,7 @@ def import_mat(
     return import_arrays(
         t, x, u, output, source_file=src, signals=signals, position_scale=position_scale, voltage_gain=gain,
         counts=counts, encoder_resolution=encoder_resolution, attribution=attribution, library=library,
-        a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window,
+        a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window, units=units,
     )
 
 
@@ -739,6 +752,7 @@ class _CsvLayout:
     data_offset: int  # byte offset of the first data line
     data_line: int  # its line number (1-based)
     units: dict[str, str]
+    header: bool = True  # False: no header row (--no-header), the columns numbered (csv_columns)
 
 
 def _split(line: str, delimiter: str | None) -> list[str]:
@@ -815,10 +829,23 @@ def _units_and_data(rest: list, names: list[str], delim: str | None, skip_rows: 
     return {}, rest
 
 
-def _preamble(path: str, delimiter: str | None, skip_rows: int | None) -> _CsvLayout:
-    """Header, units row and the data's start, from the first lines (read as text)."""
+def _preamble(path: str, delimiter: str | None, skip_rows: int | None, header: bool = True) -> _CsvLayout:
+    """Header, units row and the data's start, from the first lines (read as text); without a
+    header row (``header=False``) the data starts at the first line that is not a comment (after
+    ``skip_rows`` lines), and the columns are numbered from its fields."""
     lines = _first_lines(path, _SAMPLE_LINES + (skip_rows or 0))
     content = [(n, o, t) for n, o, t in lines if not _is_comment(t)]
+    if not header:
+        if skip_rows is not None and skip_rows < 0:
+            raise ServoCliError(f"invalid --skip-rows {skip_rows}: must be >= 0")
+        data = content[skip_rows or 0:]
+        if not data:
+            raise ServoCliError(f"{path}: no data line")
+        delim = _choose_delimiter(delimiter, data[0][2], data[1][2] if len(data) > 1 else None)
+        names = numbered_names(len(_split(data[0][2].strip("\r\n"), delim)))
+        sample = "".join(t for _, _, t in data)
+        decimal = "," if delim != "," and re.search(r"\d,\d", sample) else "."
+        return _CsvLayout(names, delim, decimal, data[0][1], data[0][0], {}, header=False)
     if not content:
         raise ServoCliError(f"{path}: no header line (the first line must name the columns)")
     header, rest = content[0][2], content[1:]
@@ -913,26 +940,19 @@ class _CsvLocator(_Locator):
                     try:
                         float(value)
                     except ValueError:
-                        return (f"{self.path}:{number}: {role} column {self.layout.names[i]!r}: {fields[i]!r} is not a "
-                                f"number")
+                        which = repr(self.layout.names[i]) if self.layout.header else str(i + 1)
+                        return f"{self.path}:{number}: {role} column {which}: {fields[i]!r} is not a number"
         return None
-
-
-def _column(names: list[str], name: str, path: str, what: str) -> int:
-    if name in names:
-        return names.index(name)
-    listed = ", ".join(repr(n) for n in names)
-    raise ServoCliError(f"{path}: no {what} column {name!r} (columns: {listed})")
 
 
 class _CsvSource:
     """The blocks of (t [s], position, voltage, counts) of a CSV file, read by pyarrow.csv."""
 
     def __init__(self, path: str, wanted: dict[str, str], delimiter: str | None, skip_rows: int | None,
-                 time_scale: float | None) -> None:
+                 time_scale: float | None, header: bool = True) -> None:
         self.path = path
-        self.layout = _preamble(path, delimiter, skip_rows)
-        self.idx = {role: _column(self.layout.names, name, path, role) for role, name in wanted.items()}
+        self.layout = _preamble(path, delimiter, skip_rows, header)
+        self.idx = {role: resolve_column(spec, self.layout.names, path, role, header) for role, spec in wanted.items()}
         self.wanted = wanted
         self.time_scale = self._time_scale(time_scale)
         self.locator = _CsvLocator(path, self.layout)
@@ -943,12 +963,13 @@ class _CsvSource:
             if not scale > 0:
                 raise ServoCliError(f"invalid --time-scale {given!r}: must be > 0 (seconds per unit of the time column)")
             return scale
-        unit = self.layout.units.get(self.wanted["time"])
+        time_name = self.layout.names[self.idx["time"]]
+        unit = self.layout.units.get(time_name)
         if unit is None or unit == "":
             return 1.0
         if unit.lower() in TIME_UNITS or unit in TIME_UNITS:
             return TIME_UNITS.get(unit, TIME_UNITS.get(unit.lower(), 1.0))
-        raise ServoCliError(f"{self.path}: time column {self.wanted['time']!r} has unit {unit!r} in the units row; "
+        raise ServoCliError(f"{self.path}: time column {time_name!r} has unit {unit!r} in the units row; "
                             f"expected one of s, ms, us, ns (or give --time-scale)")
 
     def _reader(self):
@@ -990,10 +1011,11 @@ def import_csv(
     path: str | os.PathLike[str],
     output: str | os.PathLike[str],
     *,
-    time_column: str,
-    position_column: str,
-    voltage_column: str,
-    counts_column: str | None = None,
+    time_column: str | int,
+    position_column: str | int,
+    voltage_column: str | int,
+    counts_column: str | int | None = None,
+    header: bool = True,
     position_scale: float = 1.0,
     voltage_gain: float = 1.0,
     delimiter: str | None = None,
@@ -1010,6 +1032,7 @@ def import_csv(
     smo_k: float | None = None,
     library: str | None = None,
     window: TimeWindow | None = None,
+    units: str | None = None,
 ) -> ImportResult:
     """Imports a delimited text file with a header line naming the columns into a log, read
     with ``pyarrow.csv`` in blocks (memory flat; two passes: checks, then the log).
@@ -1017,14 +1040,18 @@ def import_csv(
     The layout (comments, units row, delimiter, decimal comma, time unit) is described above
     ``_preamble``; ``skip_rows`` skips that many lines after the header instead of detecting a
     units row; ``time_scale`` is seconds per unit of the time column (overrides the units row).
-    Columns are picked by header name; every data row must have a number in each of them.
-    Errors name the file's line (``FILE:LINE: ...``). See :func:`import_arrays` for the rest.
+    Columns are picked by header name or by 1-based number (:mod:`servo_cli.log.csv_columns`);
+    ``header=False``: the file has no header row (numbers only; no units row). Every data row
+    must have a number in each of them. Errors name the file's line (``FILE:LINE: ...``). See
+    :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     wanted = {"time": time_column, "position": position_column, "voltage": voltage_column}
     if counts_column is not None:
         wanted["counts"] = counts_column
-    spec = _make_spec(src, wanted, position_scale, voltage_gain, counts_column is not None, encoder_resolution,
-                      attribution, library, {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k})
-    source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale)
+    spec = _make_spec(src, {r: str(c) for r, c in wanted.items()}, position_scale, voltage_gain,
+                      counts_column is not None, encoder_resolution, attribution, library,
+                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units)
+    source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale, header)
+    spec.signals.update({role: source.layout.names[i] for role, i in source.idx.items()})
     return _import_blocks(source.blocks, spec, output, source.locator, window=window)

@@ -6,6 +6,8 @@ import os
 from dataclasses import dataclass, field
 
 from servo_cli.common.redact import redact
+from servo_cli.common.errors import ServoCliError
+from servo_cli.common.units import LINEAR, AxisUnits, units_of_metadata
 from servo_cli.log import LogDamage, LogReader, topics
 
 
@@ -50,6 +52,8 @@ class LogSummary:
     parameters: dict = field(default_factory=dict)
     damage: LogDamage | None = None
     files: list[str] = field(default_factory=list)
+    #: The axis units: the ``axis_units`` metadata (absent: linear), or the ``units`` override.
+    units: AxisUnits = LINEAR
 
     def as_dict(self) -> dict:
         return {
@@ -68,12 +72,14 @@ class LogSummary:
                 "reason": self.damage.reason,
             },
             "files": self.files,
+            "units": self.units.as_dict(),
         }
 
 
-def summarize_log(path: str | os.PathLike[str]) -> LogSummary:
+def summarize_log(path: str | os.PathLike[str], units: str | None = None) -> LogSummary:
     """Reads only the summary section (no messages are decoded); a log without a usable
-    summary (or a truncated one) is scanned record by record."""
+    summary (or a truncated one) is scanned record by record. ``units``: the axis kind, over
+    the log's ``axis_units`` metadata (servo_cli.common.units)."""
     with LogReader(path) as reader:
         start, end = reader.start_time, reader.end_time
         duration = (end - start) * 1e-9
@@ -87,6 +93,10 @@ def summarize_log(path: str | os.PathLike[str]) -> LogSummary:
         damage, files = reader.damage, list(reader.files)
     params: dict = {}
     own = meta.get(topics.METADATA_NAME, {})
+    try:
+        axis = units_of_metadata(own, units)
+    except ServoCliError as exc:
+        raise ServoCliError(f"{path}: {exc}") from None
     if "parameters" in own:
         try:
             params = json.loads(own["parameters"])
@@ -98,4 +108,4 @@ def summarize_log(path: str | os.PathLike[str]) -> LogSummary:
             own = {k: v for k, v in own.items() if k != "parameters"}
     for key, value in own.items():
         params.setdefault(f"log.{key}", value)
-    return LogSummary(os.fspath(path), duration, rate, start, end, chunks, items, meta, params, damage, files)
+    return LogSummary(os.fspath(path), duration, rate, start, end, chunks, items, meta, params, damage, files, axis)

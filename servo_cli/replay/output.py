@@ -26,6 +26,7 @@ import numpy as np
 from servo_cli.common.errors import ServoCliError, named_os_error
 from servo_cli.common.redact import base_name, redact_text
 from servo_cli.common.storage import Staging
+from servo_cli.common.units import METADATA_KEY as UNITS_KEY
 from servo_cli.log import LogWriter, MessageSchema, topics
 from servo_cli.common.outputs import TempOutput
 from servo_cli.replay.parquet_output import ParquetEstimates
@@ -161,6 +162,7 @@ def replay_metadata(source: str, options_summary: dict) -> dict[str, str]:
         "uio_form": options_summary.get("uio_form", ""),
         "estimators": ",".join(options_summary.get("estimators", ())),
         "replay": json.dumps(options_summary, sort_keys=True),
+        UNITS_KEY: options_summary.get("axis_units", "linear"),
     }
     if options_summary.get("model") is not None:  # replay --model FILE: the model file's tables
         meta["model"] = json.dumps(options_summary["model"], sort_keys=True)

@@ -4,7 +4,9 @@ Columns: ``time`` (s since the first sample, float64), ``log_time_ns`` (int64, t
 log time), one float64 column per estimator (``uio``, ``eso``, ``ndo``, ``smo``: its estimate
 of F) and, when the log has the true F, ``truth`` and ``<estimator>_error`` = F - F_hat (the
 error whose rms and max the replay summary reports). The replay's ``servo_uio`` metadata
-(source, parameters, topics) is stored as JSON under the schema's ``servo_uio`` key.
+(source, parameters, topics, ``axis_units``) is stored as JSON under the schema's ``servo_uio``
+key, and each column's unit in its field metadata (key ``unit``: ``s``, ``ns``, and ``N`` or
+``N m`` for the estimates, the truth and the errors, by the axis units: servo_cli.common.units).
 
 The blocks are written as they stream, in row groups of at least :data:`ROW_GROUP` rows (zstd
 compressed), so memory stays flat whatever the log's length; the file is a temporary one next
@@ -20,10 +22,13 @@ import numpy as np
 
 from servo_cli.common.errors import named_os_error
 from servo_cli.common.outputs import TempOutput
+from servo_cli.common.units import units_of_metadata
 
 #: Rows per row group (at least; a block is never split).
 ROW_GROUP = 1 << 17
 METADATA_KEY = b"servo_uio"
+#: The key of each column's unit in its field metadata.
+UNIT_KEY = b"unit"
 
 
 class ParquetEstimates:
@@ -35,6 +40,7 @@ class ParquetEstimates:
         self.path = path
         self.estimators = tuple(estimators)
         self._metadata = {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()}
+        self.units = units_of_metadata(metadata)
         self._out = TempOutput(path)
         self._fh = self._out.file
         self._writer = None
@@ -44,10 +50,13 @@ class ParquetEstimates:
     def _schema(self, truth: bool):
         import pyarrow as pa
 
-        fields = [pa.field("time", pa.float64()), pa.field("log_time_ns", pa.int64())]
-        fields += [pa.field(n, pa.float64()) for n in self.estimators]
+        force = {UNIT_KEY: self.units.force.encode()}
+        fields = [pa.field("time", pa.float64(), metadata={UNIT_KEY: b"s"}),
+                  pa.field("log_time_ns", pa.int64(), metadata={UNIT_KEY: b"ns"})]
+        fields += [pa.field(n, pa.float64(), metadata=force) for n in self.estimators]
         if truth:
-            fields += [pa.field("truth", pa.float64())] + [pa.field(f"{n}_error", pa.float64()) for n in self.estimators]
+            fields += [pa.field("truth", pa.float64(), metadata=force)]
+            fields += [pa.field(f"{n}_error", pa.float64(), metadata=force) for n in self.estimators]
         return pa.schema(fields, metadata=self._metadata)
 
     def __call__(self, block: dict) -> None:

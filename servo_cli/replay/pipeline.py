@@ -38,6 +38,7 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.redact import redact
+from servo_cli.common.units import LINEAR, AxisUnits, units_of_metadata
 from servo_cli.sim.metrics import sum_of_squares, worse
 from servo_cli.replay.decoder import field_path_factory
 from servo_cli.log import LogReader, topics
@@ -88,6 +89,7 @@ class ReplayOptions:
     model: dict | None = None  # a model file's tables (--model), recorded in the output's metadata
     start: float | None = None  # [s] from the log's start (its first replayed sample): the window's first time
     end: float | None = None  # [s] from the log's start: the window's last time (None: to the log's end)
+    units: str | None = None  # "linear" or "rotary" (--units); None: the log's axis_units metadata
 
     @property
     def window(self) -> TimeWindow | None:
@@ -138,6 +140,8 @@ class ReplayResult:
     #: Estimates that are not finite (NaN or infinite: a diverged estimator), per estimator:
     #: its statistics and metrics are then NaN (null in JSON), never a number (docs/errors.md).
     non_finite: dict[str, int] = field(default_factory=dict)
+    #: The axis units (the log's axis_units metadata or --units): the estimates in N or N m.
+    units: AxisUnits = LINEAR
 
     def non_finite_message(self) -> str | None:
         """One line naming the estimators whose estimates are not finite, else None."""
@@ -168,6 +172,7 @@ class ReplayResult:
             "timing": self.timing,
             "assumed": self.assumed,
             "window": self.window,
+            "units": self.units.as_dict(),
         }
         if self.damage is not None:
             span = getattr(self.damage, "time_span", None)
@@ -196,8 +201,12 @@ def resolve(reader: LogReader, options: ReplayOptions, *, sigma_derivable: bool 
     params = resolve_parameters(options, meta, path)
     assumed = apply_defaults(params, options.estimators)
     check_required(params, options.estimators, path, sigma_derivable=sigma_derivable)
+    try:
+        units = units_of_metadata(meta, options.units)
+    except ServoCliError as exc:
+        raise ServoCliError(f"{path}: {exc}") from None
     return position, voltage, truth, {"scale": scale, "gain": gain, "params": params, "assumed": assumed,
-                                      "sample_time": meta_float(meta, "sample_time", path)}
+                                      "sample_time": meta_float(meta, "sample_time", path), "units": units}
 
 
 # ------------------------------------------------------------------------------------------
@@ -499,9 +508,11 @@ class _Setup:
     chain: EstimatorChain
     blocks: "_PairedBlocks"
     options: ReplayOptions
+    units: AxisUnits = LINEAR
 
     def summary(self) -> dict:
         return {"estimators": list(self.options.estimators), "uio_form": self.options.uio_form, "dt": self.probe.dt,
+                "axis_units": self.units.kind,
                 "parameters": self.params, "position": str(self.position), "voltage": str(self.voltage),
                 "position_scale": self.scale, "voltage_gain": self.gain, "model": self.options.model,
                 **({"window": self.options.window.as_dict()} if self.options.window is not None else {})}
@@ -528,7 +539,7 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
     tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * probe.dt
     blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)), options.window)
     return _Setup(position, voltage, truth, res["scale"], res["gain"], params, assumed, probe, per_interval_only,
-                  chain, blocks, options)
+                  chain, blocks, options, res["units"])
 
 
 def _stream(reader, blocks, run, sinks, writer, keep, on_progress) -> None:
@@ -606,6 +617,7 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         assumed=dict(setup.assumed),
         window=_window(options, run),
         non_finite=dict(run.non_finite),
+        units=setup.units,
     )
 
 

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.units import AxisUnits, axis_units, units_of_metadata
 from servo_cli.log import LogReader, topics
 from servo_cli.log.window import TimeWindow
 from servo_cli.replay.decoder import field_path_factory
@@ -59,10 +60,23 @@ class PlotOptions:
     extra: dict = field(default_factory=dict)  # for kinds added by higher stages
     start: float | None = None  # [s] from the log's start: draw only from here (see servo_cli.log.window)
     end: float | None = None  # [s] from the log's start: draw only up to here
+    units: str | None = None  # "linear" or "rotary" (--units); None: the log's axis_units metadata
 
     @property
     def window(self) -> TimeWindow | None:
         return None if self.start is None and self.end is None else TimeWindow(self.start, self.end)
+
+
+def axis_units_of(path: str, options: PlotOptions) -> AxisUnits:
+    """The axis units the figure is labelled in: ``options.units``, else the log's ``axis_units``."""
+    if options.units is not None:
+        return axis_units(options.units)
+    with LogReader(path) as reader:
+        meta = reader.metadata.get(topics.METADATA_NAME, {})
+    try:
+        return units_of_metadata(meta)
+    except ServoCliError as exc:
+        raise ServoCliError(f"{path}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -196,22 +210,23 @@ def _pair_tolerance(reader: LogReader, position) -> int:
 
 def _draw_recorded(path: str, fh, options: PlotOptions) -> None:
     s = read_recorded(path, options)
+    u = axis_units_of(path, options)
     plt = _pyplot()
     truth = "truth" in s
     fig, axes = plt.subplots(4 if truth else 3, 1, figsize=(11, 9 if truth else 7.5), sharex=True)
     pos_label, volt_label, truth_label = (str(v) for v in s["labels"])
     axes[0].plot(s["time"], s["position"], lw=0.8)
-    axes[0].set_ylabel("position [m]")
+    axes[0].set_ylabel(f"position [{u.position}]")
     axes[0].set_title(f"position ({pos_label})")
     axes[1].plot(s["time"], s["velocity"], lw=0.8)
-    axes[1].set_ylabel("velocity [m/s]")
+    axes[1].set_ylabel(f"velocity [{u.velocity}]")
     axes[1].set_title("velocity (differenced and smoothed, for display only)")
     axes[2].plot(s["time"], s["voltage"], lw=0.8)
-    axes[2].set_ylabel("plant input")
+    axes[2].set_ylabel(f"plant input [{u.force}]")
     axes[2].set_title(f"voltage ({volt_label}, times the gain)")
     if truth:
         axes[3].plot(s["time"], s["truth"], "k", lw=0.8)
-        axes[3].set_ylabel("F [N]")
+        axes[3].set_ylabel(f"F [{u.force}]")
         axes[3].set_title(f"true F ({truth_label})")
     axes[-1].set_xlabel("t [s]")
     for ax in axes:
@@ -260,6 +275,7 @@ def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str,
 
 def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     s = read_replay_output(path, options.window)
+    u = axis_units_of(path, options)
     plt = _pyplot()
     names = [n for n in ESTIMATORS if n in s]
     truth = "truth" in s
@@ -271,14 +287,14 @@ def _draw_replay(path: str, fh, options: PlotOptions) -> None:
         axes[0].plot(t, s[name], lw=0.8, label=name, alpha=0.6 if name == "smo" else 1.0)
         if truth:
             axes[1].plot(t, s["truth"] - s[name], lw=0.8, label=name)
-    axes[0].set_title("estimates of F [N]" + (" and the true F" if truth else ""))
+    axes[0].set_title(f"estimates of F [{u.force}]" + (" and the true F" if truth else ""))
     axes[0].legend(loc="upper right", fontsize=8)
     if truth:
-        axes[1].set_title("errors F - F_hat [N]")
+        axes[1].set_title(f"errors F - F_hat [{u.force}]")
         axes[1].legend(loc="upper right", fontsize=8)
     ax = axes[-1]
-    ax.plot(t, s["position"], lw=0.8, label="position [m]")
-    ax.set_title("inputs fed: position [m] (left), voltage (right)")
+    ax.plot(t, s["position"], lw=0.8, label=f"position [{u.position}]")
+    ax.set_title(f"inputs fed: position [{u.position}] (left), voltage (right)")
     ax2 = ax.twinx()
     ax2.plot(t, s["voltage"], lw=0.6, color="tab:gray")
     ax.set_xlabel("t [s]")

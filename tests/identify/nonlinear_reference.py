@@ -103,7 +103,7 @@ def identify_in_memory(path, options: IdentifyOptions, converge: bool = True):
     rd, _ = _read(str(path), FrictionModel(start_kind), options, keep=True, required=True)
     sig = _Signals.concat(rd.rows)
     k, dt, block = rd.k, rd.dt, rd.block
-    speeds = (options.min_speed, rd.max_speed)
+    speeds = (rd.min_speed, rd.max_speed)
     model = FrictionModel(start_kind)
     if options.friction == "stribeck":
         model = _fit_stribeck(FrictionModel("stribeck", 0.1), sig, k, dt, block, speeds)
