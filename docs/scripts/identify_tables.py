@@ -72,9 +72,11 @@ def emps(tmp):
         print(f"| {label} | {fit.fc:.4f} | {fit.offset:.4f} | {fit.residual_rms:.4f} |")
     print("\n### EMPS, coulomb: sensitivity to the near-zero-velocity handling\n\n| --min-speed | --max-low-weight |"
           " b | a | friction_coulomb | offset |\n| ---: | ---: | ---: | ---: | ---: | ---: |")
-    for ms, w in ((5e-4, 0.1), (2e-3, 0.1), (5e-4, 0.02), (2e-3, 0.02)):
-        p = identify(est, IdentifyOptions(min_speed=ms, max_low_weight=w, check_periodicity=False)).parameters
-        print(f"| {ms:g} | {w:g} | {p['b']:.3f} | {p['a']:.2f} | {p['friction_coulomb']:.3f} | {p['offset']:.3f} |")
+    for ms, w in ((None, 0.1), (5e-4, 0.1), (2e-3, 0.1), (5e-4, 0.02), (2e-3, 0.02)):
+        fit = identify(est, IdentifyOptions(min_speed=ms, max_low_weight=w, check_periodicity=False))
+        p = fit.parameters
+        label = f"auto ({fit.min_speed:.3g})" if ms is None else f"{ms:g}"
+        print(f"| {label} | {w:g} | {p['b']:.3f} | {p['a']:.2f} | {p['friction_coulomb']:.3f} | {p['offset']:.3f} |")
 
 
 def simulated(tmp):

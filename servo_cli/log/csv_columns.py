@@ -34,7 +34,7 @@ def resolve_column(spec: str | int, names: list[str], path: str, role: str, head
             raise ServoCliError(f"{path}: --{role} {spec!r}: a file without a header row (--no-header) names its "
                                 f"columns by number, 1 to {len(names)}")
         listed = ", ".join(repr(n) for n in names)
-        raise ServoCliError(f"{path}: no {role} column {spec!r} (columns: {listed}; or a number, 1 to {len(names)})")
+        raise ServoCliError(f"{path}: no {role} column {spec!r} (columns: {listed})")
     if not 1 <= number <= len(names):
         raise ServoCliError(f"{path}: {role} column {number} is out of range: the file has {len(names)} columns "
                             f"(numbered from 1)")

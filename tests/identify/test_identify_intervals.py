@@ -84,7 +84,8 @@ def test_combine_is_the_sum_of_the_runs_normal_equations(two_runs):
     axis, (p1, p2) = two_runs
     r = identify(p1, IdentifyOptions(k=1e-2), combine=(p2,))
     model = FrictionModel("coulomb")
-    sums = [_read(str(p), model, IdentifyOptions(k=1e-2), keep=False)[0].sums for p in (p1, p2)]
+    # the runs share the selection: --min-speed derived from the first run's head
+    sums = [_read(str(p), model, IdentifyOptions(k=1e-2, min_speed=r.min_speed), keep=False)[0].sums for p in (p1, p2)]
     A = sum(s.totals()[0] for s in sums)
     c = sum(s.totals()[1] for s in sums)
     np.testing.assert_allclose(r.theta, np.linalg.solve(A, c), rtol=1e-10)
