@@ -159,9 +159,9 @@ def test_min_speed_auto_is_a_share_of_the_speed(rotary_log):
 
 def test_min_speed_auto_noise_floor(tmp_path):
     """A coarse lattice: the floor is 3 standard deviations of the velocity estimate's noise,
-    sigma_x sqrt(sum h^2) with sigma_x = q / sqrt(12); checked against the standard deviation of
-    the estimate of a white position noise (Monte Carlo) and the closed form of the continuous
-    estimate's gain at small dt, sum h^2 ~ 1 / (4 k_v^2) x dt ... (order of magnitude: 0.1 / dt^2)."""
+    sigma_x sqrt(sum h^2), sigma_x >= q / sqrt(12): checked against the standard deviation of the
+    estimate of a white position noise (Monte Carlo, not the impulse response), and the gain
+    against the continuous estimate's order of magnitude."""
     q = 2e-3  # rad: 3 sigma_v = 3 q/sqrt(12) sqrt(G) ~ 0.56 rad/s >> 0.1 % of 3.1 rad/s
     path = write_rotary(tmp_path / "coarse.mcap", q=q)
     r = identify(path, IdentifyOptions(check_periodicity=False))
@@ -175,7 +175,7 @@ def test_min_speed_auto_noise_floor(tmp_path):
     chains.reset_position(0.0)
     noise = rng.standard_normal(200_000)
     v = chains.front(noise, np.zeros(len(noise)), None)[3][100:]
-    assert r.min_speed == pytest.approx(3 * sigma_x * float(np.std(v)), rel=0.02)
+    assert r.min_speed == pytest.approx(3 * sigma_x * float(np.std(v)), rel=0.005)
     # the continuous estimate s/(k_v s + 1)^2 of white noise of density sigma^2 dt has variance
     # sigma^2 dt / (4 k_v^3) = sigma^2 / (4 dt^2) at k_v = dt: the discrete one is of that order
     assert 0.05 < min_speed_mod.velocity_noise_gain(DT) * DT**2 < 0.5

@@ -490,7 +490,7 @@ def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
     ropts = ReplayOptions(estimators=("uio",), position=position, voltage=options.voltage,
                           position_scale=options.position_scale, voltage_gain=options.voltage_gain,
                           parameters=ReplayParameters(a=0.0, b=1.0, k=1e3), uio_form="velocity", t_min=0.0,
-                          start=options.start, end=options.end, units=units.kind)
+                          units=units.kind, start=options.start, end=options.end)
     if options.end is not None or options.start is not None:  # the window's length, at most
         duration = max(0.0, min(duration, options.end if options.end is not None else duration)
                        - (options.start or 0.0))

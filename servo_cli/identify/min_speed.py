@@ -16,15 +16,15 @@ linear one in m/s:
 - ``sigma_v = sigma_x sqrt(G_v)``: the standard deviation of that velocity estimate from the
   position noise ``sigma_x`` (:func:`servo_cli.log.position_noise.measure`: at least the
   quantisation's ``q / sqrt(12)``), ``G_v = sum h_v^2`` the gain of its discrete impulse
-  response at ``dt`` (about ``0.5 / dt^2``). ``NOISE_FACTOR`` = 3: above ``3 sigma_v`` the sign of
-  the estimate is the sign of the velocity for 99.9 % of the samples (normal noise).
+  response at ``dt`` (``0.103 / dt^2``). ``NOISE_FACTOR`` = 3: at ``3 sigma_v`` the sign of the
+  estimate is the sign of the velocity for 99.87 % of the samples (normal noise).
 
-On the logs of this project this reproduces the former constant 0.5 mm/s closely where it
-mattered (docs/identify.md, "Near zero velocity"): EMPS (1 kHz, 50 nm encoder, |v| up to
-0.125 m/s) gets 1.25e-4 m/s (the fraction; the noise floor is 7e-6 m/s), the simulated 10 kHz
-drives with a 0.1 um encoder (|v| up to 0.63 m/s) 6.3e-4 m/s, the UR10e joint (94 Hz, a 1e-4
-rad lattice, |v| up to 0.98 rad/s) about 4e-3 rad/s (the noise floor: its velocity estimate
-from 1e-4 rad steps every 10 ms is that noisy).
+On the logs of this project (docs/identify.md, "Near zero velocity"; the former constant was
+5e-4 m/s): EMPS (1 kHz, 50 nm encoder, |v| up to 0.125 m/s) gets 1.25e-4 m/s (the fraction;
+the noise floor 3 sigma_v is 1.9e-5 m/s), the simulated 10 kHz drives with a 0.1 um encoder
+(|v| up to 0.63 m/s) 6.3e-4 m/s (the floor 3.2e-4), the UR10e joint (94 Hz, a 1e-4 rad
+lattice, |v| up to 0.97 rad/s) 3.7e-3 rad/s (the noise floor: its velocity estimate from
+1e-4 rad steps every 10 ms is that noisy).
 """
 from __future__ import annotations
 
