@@ -118,6 +118,14 @@ def test_replay_json_table_and_parquet_units(rotary_log, tmp_path):
     assert code == 0 and "mean [N m]" in out
     code, out, err = invoke("replay", rotary_log, "--estimator", "uio", "-q", "--units", "linear")
     assert code == 0 and "mean [N]" in out
+    summary = tmp_path / "fleet.csv"
+    code, out, err = invoke("replay", rotary_log, "--estimator", "uio", "-q", "--summary", summary, "--backend", "serial")
+    assert code == 0, err
+    import csv
+
+    with summary.open() as fh:
+        row = next(csv.DictReader(fh))
+    assert row["axis_units"] == "rotary" and row["units_force"] == "N m"
 
 
 def test_plot_axes_in_rotary_units(rotary_log, tmp_path):

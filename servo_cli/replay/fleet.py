@@ -7,6 +7,8 @@ One row per log, flat columns (a column a log lacks is null):
   replayed sample; for drift over time);
 - ``gaps`` (count), ``missing_samples`` (in the gaps), ``irregular_intervals``,
   ``dropped_unpaired``, ``bad_spans`` and ``bad_samples`` (rejected samples);
+- ``axis_units`` (``linear`` or ``rotary``) and ``units_force`` (``N`` or ``N m``: the unit of
+  the estimates' columns);
 - ``estimators`` (comma-separated), ``uio_form``, ``position``, ``voltage``, ``truth``;
 - ``param_<name>`` for each parameter used (``a``, ``b``, ``k``, ..., ``position_scale``);
 - ``<estimator>_mean``, ``_rms``, ``_min``, ``_max``: the estimate of F over t >= t_min;
@@ -41,6 +43,9 @@ def summary_row(result: Mapping[str, Any]) -> dict[str, Any]:
     row["bad_spans"] = len(rejected)
     row["bad_samples"] = sum(int(r["samples"]) for r in rejected)
     row["estimators"] = ",".join(result.get("estimators", ()))
+    units = result.get("units") or {}
+    row["axis_units"] = units.get("axis", "linear")  # the estimates' columns are in units_force
+    row["units_force"] = units.get("force", "N")
     for key in ("uio_form", "position", "voltage", "truth"):
         row[key] = result.get(key)
     for name, value in (result.get("parameters") or {}).items():
