@@ -95,7 +95,7 @@ Examples:
       --voltage u_V --a -123 --b 0.69 -o run.mcap
   servo-cli import scope.csv --time Time --position Position --voltage Voltage -o scope.mcap
       (a drive-scope export: "Time;Position;Voltage", a units row "[ms];[mm];[V]", "0,125")
-  servo-cli import joint.csv --no-header --time 1 --position 2 --voltage 14 --voltage-gain 10 \
+  servo-cli import joint.csv --no-header --time 1 --position 2 --voltage 14 --voltage-gain 10 \\
       --units rotary -o joint.mcap
       (no header row: columns by number from 1; a motor current [A] times 10 N m/A is the torque)
 
