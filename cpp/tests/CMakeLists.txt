@@ -11,7 +11,8 @@ set(SERVO_UIO_TESTS
   test_nonlinear_scan
   test_per_interval
   test_estimators_independent
-  test_plant_independent)
+  test_plant_independent
+  test_position_force_map)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)

@@ -61,6 +61,9 @@ class ClosedLoop {
     Scalar voltage_limit{std::numeric_limits<Scalar>::infinity()};  ///< |u| <= limit [V]
     EstimatorKind compensation{EstimatorKind::uio};
     PlantState<Scalar> initial{};
+    /// The controller's known position force, fed forward at the measured position (22); no
+    /// terms (the default): none.
+    PositionForce<Scalar> position_feedforward{};
   };
 
   static typename Uio<Scalar>::Params uio_of(const Params& p) noexcept { return {p.plant.a, p.plant.b, p.k, p.plant.dt}; }
@@ -80,6 +83,7 @@ class ClosedLoop {
     if (static_cast<std::uint8_t>(p.compensation) > 4) return Status::invalid("estimator", "none, uio, eso, ndo or smo");
     if (!is_finite(p.initial.position)) return Status::invalid("initial_position", "finite");
     if (!is_finite(p.initial.velocity)) return Status::invalid("initial_velocity", "finite");
+    if (!p.position_feedforward.validate()) return Status::invalid("position_feedforward", "0 .. 8 terms");
     const Status k = Uio<Scalar>::validate(uio_of(p));
     if (!k) return k;
     const Status e = Eso<Scalar>::validate(eso_of(p));
@@ -145,7 +149,8 @@ class ClosedLoop {
     r.eso = eso_.step(sample);
     r.ndo = ndo_.step(sample);
     r.smo = smo_.step(sample);
-    r.control = controller_.step(r.measured.position, r.measured.velocity, r.reference, compensation(r));
+    const Scalar known = params_.position_feedforward.terms ? params_.position_feedforward(r.measured.position) : Scalar(0);
+    r.control = controller_.step(r.measured.position, r.measured.velocity, r.reference, compensation(r), known);
     const Scalar lim = params_.voltage_limit;
     const Scalar u = r.control.command;
     // Saturate; a non-finite command (it cannot arise from validated parameters) applies 0 V.

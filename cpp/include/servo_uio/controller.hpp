@@ -6,19 +6,27 @@
 /// @f[ u = -k_1 p + \hat F - a x_2 - b (k_2 \dot e - \ddot x_{1d}) @f]
 /// so that b p' = -k1 p - e_F with e_F = F - F_hat (23). The estimate may come from any
 /// estimator, or be 0 (no compensation).
+///
+/// Optional position feed-forward: a known position force F_ff(x) (gravity, cogging: a
+/// PositionForce map evaluated at the measured position) is added to the input like the
+/// estimate, u += F_ff(x1), so that e_F = F - F_hat - F_ff; with the estimator running on the
+/// same voltage it then sees (and estimates) F - F_ff filtered. 0 (the default) changes
+/// nothing: the sum is the same to the bit.
 
 #include "model.hpp"
 #include "reference.hpp"
 
 namespace servo_uio {
 
-/// The terms of (22), for logging: command = feedback + compensation + damping + feedforward.
+/// The terms of (22), for logging: command = feedback + compensation + position_feedforward +
+/// damping + feedforward.
 template <typename Scalar>
 struct ControlTerms {
   Scalar tracking_error{0};    ///< e = x1 - x1d [m]
   Scalar sliding_variable{0};  ///< p = e' + k2 e [m/s]
   Scalar feedback{0};          ///< -k1 p [V]
   Scalar compensation{0};      ///< F_hat [V]
+  Scalar position_feedforward{0};  ///< F_ff(x1), the known position force fed forward [V] (0 without)
   Scalar damping{0};           ///< -a x2 [V]
   Scalar feedforward{0};       ///< -b (k2 e' - x1d'') [V]
   Scalar command{0};           ///< u [V]
@@ -53,9 +61,10 @@ class TrackingController {
     return s;
   }
 
-  /// Control law (22) at one sample: measured position and velocity, the reference and F_hat.
+  /// Control law (22) at one sample: measured position and velocity, the reference, F_hat and
+  /// the position feed-forward F_ff(x1) (0: none).
   ControlTerms<Scalar> step(Scalar position, Scalar velocity, const ReferencePoint<Scalar>& ref,
-                            Scalar force_estimate) const noexcept {
+                            Scalar force_estimate, Scalar position_feedforward = Scalar(0)) const noexcept {
     ControlTerms<Scalar> t;
     const Scalar e = position - ref.position;
     const Scalar de = velocity - ref.velocity;
@@ -63,9 +72,10 @@ class TrackingController {
     t.sliding_variable = de + params_.k2 * e;
     t.feedback = -params_.k1 * t.sliding_variable;
     t.compensation = force_estimate;
+    t.position_feedforward = position_feedforward;
     t.damping = -params_.a * velocity;
     t.feedforward = -params_.b * (params_.k2 * de - ref.acceleration);
-    t.command = t.feedback + t.compensation + t.damping + t.feedforward;
+    t.command = t.feedback + t.compensation + t.position_feedforward + t.damping + t.feedforward;
     return t;
   }
 

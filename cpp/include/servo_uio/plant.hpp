@@ -16,7 +16,7 @@ struct PlantState {
   Scalar velocity{0};  ///< x2 [m/s]
 };
 
-/// @brief The servo (1): x1' = x2, b x2' = a x2 + u - F(x1, x2, t) with F = f_f + f_r + f_l,
+/// @brief The servo (1): x1' = x2, b x2' = a x2 + u - F(x1, x2, t) with F = f_f + f_r + f_p + f_l,
 /// integrated by fixed-step RK4 with the voltage u [V] held over each sample; a [N s/m],
 /// b [kg], x1 [m], x2 [m/s].
 template <typename Scalar>
@@ -74,10 +74,10 @@ class Plant {
       const Scalar load_mid = d.load(ti + half);  // the same for the second and third stages
       const PlantState<Scalar> x2{x.position + half * k1x, x.velocity + half * k1v};
       const Scalar k2x = x2.velocity;
-      const Scalar k2v = accelerate(x2.velocity, u, d.friction(x2.velocity) + d.ripple(x2.position) + load_mid);
+      const Scalar k2v = accelerate(x2.velocity, u, d.with_load(x2.position, x2.velocity, load_mid));
       const PlantState<Scalar> x3{x.position + half * k2x, x.velocity + half * k2v};
       const Scalar k3x = x3.velocity;
-      const Scalar k3v = accelerate(x3.velocity, u, d.friction(x3.velocity) + d.ripple(x3.position) + load_mid);
+      const Scalar k3v = accelerate(x3.velocity, u, d.with_load(x3.position, x3.velocity, load_mid));
       const PlantState<Scalar> x4{x.position + h * k3x, x.velocity + h * k3v};
       const Scalar k4x = x4.velocity;
       const Scalar k4v = acceleration(x4, u, ti + h);

@@ -11,9 +11,11 @@
 /// file holds them, `servo-cli export-firmware` writes them as `constexpr` for this struct.
 ///
 /// Evaluation: the phase theta = omega x is reduced to [0, 2 pi) through the position's
-/// fraction of a period (x/P - floor(x/P)), so that float keeps its resolution far from 0; then
+/// remainder r = fmod(x, P) (exact in IEEE arithmetic: no rounding however far x is from 0),
+/// plus P when negative, and theta = 2 pi r / P, so that float keeps its resolution far from
+/// 0 (x/P - floor(x/P) would lose the fraction's low bits to the product's rounding); then
 /// one sin and one cos, and sin(n theta), cos(n theta) by the Chebyshev recurrence
-/// s_{n+1} = 2 c_1 s_n - s_{n-1}, c_{n+1} = 2 c_1 c_n - c_{n-1}: 2 libm calls and 4 H
+/// s_{n+1} = 2 c_1 s_n - s_{n-1}, c_{n+1} = 2 c_1 c_n - c_{n-1}: 3 libm calls (fmod, sin, cos) and 4 H
 /// multiply-adds per evaluation, whatever H. Each harmonic is held as the coefficients of
 /// sin(n theta) and cos(n theta): A_n sin(n theta + phi_n) = A_n cos(phi_n) sin(n theta) +
 /// A_n sin(phi_n) cos(n theta), computed once in `set_params`.
@@ -76,9 +78,9 @@ class PositionForceMap {
   Scalar evaluate(Scalar position) const noexcept {
     const int h = params_.harmonics;
     if (h == 0) return Scalar(0);
-    const Scalar turns = position * inverse_period_;
-    const Scalar fraction = turns - std::floor(turns);
-    const Scalar theta = Scalar(6.283185307179586476925286766559) * fraction;
+    Scalar r = std::fmod(position, params_.period);  // exact: |r| < P, the sign of x
+    if (r < Scalar(0)) r += params_.period;
+    const Scalar theta = Scalar(6.283185307179586476925286766559L) * (r * inverse_period_);
     const Scalar s1 = std::sin(theta);
     const Scalar c1 = std::cos(theta);
     const Scalar two_c1 = c1 + c1;
