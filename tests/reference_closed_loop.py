@@ -172,10 +172,10 @@ class RefSmo:
 
 # --------------------------------------------------------------------------------------------
 KEYS = (
-    "index", "encoder_counts", "time", "position", "velocity", "force", "friction", "ripple", "load",
-    "reference_position", "reference_velocity", "reference_acceleration", "measured_position",
+    "index", "encoder_counts", "time", "position", "velocity", "force", "friction", "ripple", "position_force",
+    "load", "reference_position", "reference_velocity", "reference_acceleration", "measured_position",
     "measured_velocity", "uio", "eso", "ndo", "smo", "tracking_error", "sliding_variable", "feedback",
-    "compensation", "damping", "feedforward", "command", "voltage",
+    "compensation", "position_feedforward", "damping", "feedforward", "command", "voltage",
 )
 
 
@@ -205,8 +205,16 @@ def run_reference(s, n: int) -> dict[str, list]:
     def load(t):
         return Al * math.sin(wl * t + phl)
 
+    # the position force: sum_terms sum_n A_n sin(n 2 pi x / P + phi_n), term by term
+    harmonics = [(_TWO_PI / t.period, h.n, h.amplitude, h.phase) for t in s.position_force for h in t.harmonics]
+
+    def position_force(x):
+        return sum(A * math.sin(n * w * x + ph) for w, n, A, ph in harmonics) if harmonics else 0.0
+
+    feed_forward = bool(s.position_force_feedforward)
+
     def accel(x, v, u, t):
-        return (a * v + u - (friction(v) + ripple(x) + load(t))) / b
+        return (a * v + u - (friction(v) + ripple(x) + position_force(x) + load(t))) / b
 
     def quantise(x):
         if res > 0:
@@ -223,9 +231,10 @@ def run_reference(s, n: int) -> dict[str, list]:
     x, v = s.initial_position, s.initial_velocity
     last_measured = quantise(x)[1]
     u_prev = 0.0
+    pff_prev = 0.0  # the feed-forward held with u_prev
     for i in range(n):
         t = i * dt
-        ff, fr, fl = friction(v), ripple(x), load(t)
+        ff, fr, fp, fl = friction(v), ripple(x), position_force(x), load(t)
         sn, cs = math.sin(wref * t), math.cos(wref * t)
         rpos, rvel, racc = Aref * sn, Aref * wref * cs, -Aref * wref * wref * sn
         if encoder:
@@ -234,10 +243,11 @@ def run_reference(s, n: int) -> dict[str, list]:
             last_measured = mpos
         else:
             counts, mpos, mvel = 0, x, v
-        f_uio = uio.step(mpos, mvel, u_prev)
-        f_eso = eso.step(mpos, mvel, u_prev)
-        f_ndo = ndo.step(mpos, mvel, u_prev)
-        f_smo = smo.step(mpos, mvel, u_prev)
+        pff = position_force(mpos) if feed_forward else 0.0
+        f_uio = uio.step(mpos, mvel, u_prev - pff_prev)
+        f_eso = eso.step(mpos, mvel, u_prev - pff_prev)
+        f_ndo = ndo.step(mpos, mvel, u_prev - pff_prev)
+        f_smo = smo.step(mpos, mvel, u_prev - pff_prev)
         comp = {"uio": f_uio, "eso": f_eso, "ndo": f_ndo, "smo": f_smo, "none": 0.0}[s.estimator]
         # Controller (22) with errata 1-2.
         e = mpos - rpos
@@ -246,15 +256,19 @@ def run_reference(s, n: int) -> dict[str, list]:
         fb = -k1 * sv
         damp = -a * mvel
         ffw = -b * (k2 * de - racc)
-        cmd = fb + comp + damp + ffw
+        cmd = fb + comp + pff + damp + ffw
+        if feed_forward:  # the logged estimates are the loop's estimate of F: the rest + F_ff
+            f_uio, f_eso, f_ndo, f_smo = f_uio + pff, f_eso + pff, f_ndo + pff, f_smo + pff
+        pff_prev = pff
         u = lim if cmd > lim else (-lim if cmd < -lim else cmd)
         for key, val in (
             ("index", i), ("encoder_counts", counts), ("time", t), ("position", x), ("velocity", v),
-            ("force", ff + fr + fl), ("friction", ff), ("ripple", fr), ("load", fl),
+            ("force", ff + fr + fp + fl), ("friction", ff), ("ripple", fr), ("position_force", fp), ("load", fl),
             ("reference_position", rpos), ("reference_velocity", rvel), ("reference_acceleration", racc),
             ("measured_position", mpos), ("measured_velocity", mvel), ("uio", f_uio), ("eso", f_eso),
             ("ndo", f_ndo), ("smo", f_smo), ("tracking_error", e), ("sliding_variable", sv),
-            ("feedback", fb), ("compensation", comp), ("damping", damp), ("feedforward", ffw),
+            ("feedback", fb), ("compensation", comp), ("position_feedforward", pff), ("damping", damp),
+            ("feedforward", ffw),
             ("command", cmd), ("voltage", u),
         ):
             out[key].append(val)

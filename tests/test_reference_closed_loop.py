@@ -87,6 +87,29 @@ def test_other_compensations_match_reference(estimator):
     _assert_within(_compare(scenario, scenario.samples))
 
 
+def _gravity_and_cogging():
+    from servo_cli.common.position_force import Harmonic, PositionForceTerm
+
+    gravity = PositionForceTerm(2 * np.pi, (Harmonic(1, 30.0, 0.4),))
+    cogging = PositionForceTerm(0.004, (Harmonic(1, 6.0, 0.3), Harmonic(2, 2.0, -1.2), Harmonic(5, 1.0, 2.0)))
+    return (gravity, cogging)
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_position_force_and_feedforward_match_reference(feedforward):
+    """A position force of two terms (gravity, a 4 mm cogging of harmonics 1, 2 and 5) in the
+    plant, fed forward or not: the C++ loop against the reference's own term-by-term sum, on the
+    encoder drive (the feed-forward at the quantised position)."""
+    scenario = scenario_by_name("drive-10khz").replace(duration=0.2, position_force=_gravity_and_cogging(),
+                                                       position_force_feedforward=feedforward)
+    n = scenario.samples
+    deviation = _compare(scenario, n)
+    _assert_within(deviation)
+    cpp = _core.ClosedLoop(scenario.to_params()).run(n)
+    assert np.max(np.abs(cpp["position_force"])) > 20.0
+    assert np.any(cpp["position_feedforward"] != 0) == feedforward
+
+
 def test_comparison_detects_a_small_model_change():
     """The reference run with b changed by 1 ppm is far outside RTOL: the check can fail."""
     scenario = scenario_by_name("drive-10khz").replace(duration=0.3)
@@ -96,7 +119,7 @@ def test_comparison_detects_a_small_model_change():
     worst = max(
         float(np.max(np.abs(np.asarray(cpp[k]) - np.asarray(perturbed[k]))) / np.max(np.abs(cpp[k])))
         for k in KEYS
-        if k not in INTEGER_KEYS
+        if k not in INTEGER_KEYS and np.max(np.abs(cpp[k])) > 0  # not the signals that are 0 throughout
     )
     assert worst > 100 * RTOL
 

@@ -128,8 +128,9 @@ def test_to_params_round_trips_every_parameter():
                                    voltage_limit=30.0, substeps=3, initial_position=0.01)
     params = s.to_params()
     for name in parameter_names():
-        if name != "duration":
+        if name not in ("duration", "units", "position_force_feedforward"):  # no C++ number of their own
             assert getattr(params, name) == getattr(s, name), name
+    assert params.position_force == [] and params.position_feedforward == []
 
 
 # ----------------------------------------------------------------------------------------------

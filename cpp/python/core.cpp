@@ -145,11 +145,11 @@ left as before the call. Returns F_hat per sample.)pbdoc")
 
 py::dict records_to_dict(ClosedLoop<double>& loop, std::int64_t n) {
   if (n < 0) throw py::value_error("n must be >= 0");
-  const char* names[] = {"time", "position", "velocity", "force", "friction", "ripple", "load",
+  const char* names[] = {"time", "position", "velocity", "force", "friction", "ripple", "position_force", "load",
                          "reference_position", "reference_velocity", "reference_acceleration",
                          "measured_position", "measured_velocity", "uio", "eso", "ndo", "smo",
-                         "tracking_error", "sliding_variable", "feedback", "compensation", "damping",
-                         "feedforward", "command", "voltage"};
+                         "tracking_error", "sliding_variable", "feedback", "compensation",
+                         "position_feedforward", "damping", "feedforward", "command", "voltage"};
   constexpr int kColumns = static_cast<int>(sizeof(names) / sizeof(names[0]));
   py::array_t<double> columns[kColumns];
   double* ptr[kColumns];
@@ -165,11 +165,12 @@ py::dict records_to_dict(ClosedLoop<double>& loop, std::int64_t n) {
     std::int64_t i = 0;
     loop.run(n, [&](const ClosedLoopRecord<double>& r) noexcept {
       const double v[kColumns] = {r.time, r.state.position, r.state.velocity, r.force.total, r.force.friction,
-                                  r.force.ripple, r.force.load, r.reference.position, r.reference.velocity,
-                                  r.reference.acceleration, r.measured.position, r.measured.velocity, r.uio,
-                                  r.eso, r.ndo, r.smo, r.control.tracking_error, r.control.sliding_variable,
-                                  r.control.feedback, r.control.compensation, r.control.damping,
-                                  r.control.feedforward, r.control.command, r.voltage};
+                                  r.force.ripple, r.force.position_force, r.force.load, r.reference.position,
+                                  r.reference.velocity, r.reference.acceleration, r.measured.position,
+                                  r.measured.velocity, r.uio, r.eso, r.ndo, r.smo, r.control.tracking_error,
+                                  r.control.sliding_variable, r.control.feedback, r.control.compensation,
+                                  r.control.position_feedforward, r.control.damping, r.control.feedforward,
+                                  r.control.command, r.voltage};
       for (int c = 0; c < kColumns; ++c) ptr[c][i] = v[c];
       idx[i] = r.index;
       cnt[i] = r.measured.counts;
@@ -181,6 +182,47 @@ py::dict records_to_dict(ClosedLoop<double>& loop, std::int64_t n) {
   out["encoder_counts"] = counts;
   for (int c = 0; c < kColumns; ++c) out[names[c]] = columns[c];
   return out;
+}
+
+// The position force map of the bindings: one term of up to kPositionForceHarmonics harmonics
+// (the plant's own map type, so that a list of them is a PositionForce).
+using ForceMap = PositionForce<double>::Map;
+
+ForceMap make_force_map(double period, const std::vector<int>& n, const std::vector<double>& amplitude,
+                        const std::vector<double>& phase) {
+  if (n.size() != amplitude.size() || n.size() != phase.size())
+    throw py::value_error("n, amplitude and phase must have the same length");
+  ForceMap::Params p;
+  p.period = period;
+  p.harmonics = 0;
+  bool seen[ForceMap::capacity] = {};
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    if (n[i] < 1 || n[i] > ForceMap::capacity)
+      throw py::value_error("invalid parameter 'n': harmonic numbers must be 1 .. " +
+                            std::to_string(ForceMap::capacity) + " (the map's capacity)");
+    const int at = n[i] - 1;
+    if (seen[at])
+      throw py::value_error("invalid parameter 'n': harmonic " + std::to_string(n[i]) + " appears twice");
+    seen[at] = true;
+    p.amplitude[at] = amplitude[i];
+    p.phase[at] = phase[i];
+    if (n[i] > p.harmonics) p.harmonics = n[i];
+  }
+  check(ForceMap::validate(p));
+  return ForceMap(p);
+}
+
+PositionForce<double> make_position_force(const std::vector<ForceMap>& maps) {
+  if (static_cast<int>(maps.size()) > PositionForce<double>::max_terms)
+    throw py::value_error("invalid parameter 'position_force': at most " +
+                          std::to_string(PositionForce<double>::max_terms) + " terms (the plant's capacity)");
+  PositionForce<double> f;
+  for (std::size_t j = 0; j < maps.size(); ++j) check(f.set_term(static_cast<int>(j), maps[j].params()));
+  return f;
+}
+
+std::vector<ForceMap> maps_of(const PositionForce<double>& f) {
+  return std::vector<ForceMap>(f.map, f.map + f.terms);
 }
 
 // Flat view of ClosedLoop::Params: one named property per parameter.
@@ -299,11 +341,48 @@ Sampled sliding mode (sign held over each sample); requires sigma > 0, dt <= k.)
       .def_property_readonly("velocity_estimate", &Smo<double>::velocity_estimate, "x2_hat [m/s], the observer's velocity (16).");
   bind_common<Smo<double>>(smo);
 
+  py::class_<ForceMap>(m, "PositionForceMap", R"pbdoc(A position force, F_p(x) = sum_n A_n sin(n 2 pi x / P + phi_n) (position_force_map.hpp).
+
+One base period P [m or rad] and harmonics n = 1 .. capacity (64); the phase is reduced
+exactly (fmod) before the Chebyshev recurrence. `evaluate(x)` loops in C++ over a numpy array.)pbdoc")
+      .def(py::init(&make_force_map), py::arg("period"), py::arg("n"), py::arg("amplitude"), py::arg("phase"),
+           "The map of the harmonics n (1-based, any order, each once) with amplitudes A_n and phases phi_n [rad];\n"
+           "ValueError names a bad parameter (period finite and > 0, n within the capacity, values finite).")
+      .def_property_readonly_static("capacity", [](py::object) { return ForceMap::capacity; },
+                                    "Harmonics per map, at most (kPositionForceHarmonics).")
+      .def_property_readonly("period", &ForceMap::period, "P [m or rad], the base period.")
+      .def_property_readonly("harmonics", &ForceMap::harmonics, "The highest harmonic held (0: no force).")
+      .def_property_readonly("amplitude", [](const ForceMap& f) {
+        return std::vector<double>(f.params().amplitude, f.params().amplitude + f.harmonics());
+      }, "A_n [N or N m] for n = 1 .. harmonics (0 for an absent harmonic).")
+      .def_property_readonly("phase", [](const ForceMap& f) {
+        return std::vector<double>(f.params().phase, f.params().phase + f.harmonics());
+      }, "phi_n [rad] for n = 1 .. harmonics.")
+      .def("__call__", [](const ForceMap& f, double x) { return f(x); }, py::arg("x"), "F_p(x) at one position.")
+      .def(
+          "evaluate",
+          [](const ForceMap& f, const Array& x) {
+            py::array_t<double> out(std::vector<py::ssize_t>(x.shape(), x.shape() + x.ndim()));
+            const double* in = x.data();
+            double* o = out.mutable_data();
+            const py::ssize_t n = x.size();
+            {
+              py::gil_scoped_release release;
+              const ForceMap local = f;
+              for (py::ssize_t i = 0; i < n; ++i) o[i] = local(in[i]);
+            }
+            return out;
+          },
+          py::arg("x"), "F_p at every position of x (any shape), in C++ with the GIL released.");
+  m.attr("POSITION_FORCE_TERMS") = PositionForce<double>::max_terms;
+
   py::class_<ControlTerms<double>>(m, "ControlTerms", "The terms of the control law (22).")
       .def_readonly("tracking_error", &ControlTerms<double>::tracking_error, "e = x1 - x1d [m].")
       .def_readonly("sliding_variable", &ControlTerms<double>::sliding_variable, "p = e' + k2 e [m/s] (20).")
       .def_readonly("feedback", &ControlTerms<double>::feedback, "-k1 p [V].")
       .def_readonly("compensation", &ControlTerms<double>::compensation, "F_hat [V], the estimate compensated (0 without).")
+      .def_readonly("position_feedforward", &ControlTerms<double>::position_feedforward,
+                    "F_ff(x1) [V], the known position force fed forward (0 without).")
       .def_readonly("damping", &ControlTerms<double>::damping, "-a x2 [V].")
       .def_readonly("feedforward", &ControlTerms<double>::feedforward, "-b (k2 e' - x1d'') [V].")
       .def_readonly("command", &ControlTerms<double>::command, "u = feedback + compensation + damping + feedforward [V] (22).");
@@ -320,15 +399,17 @@ u = -k1 p + F_hat - a x2 - b (k2 e' - x1d''), p = e' + k2 e, e = x1 - x1d.)pbdoc
       .def(
           "step",
           [](const TrackingController<double>& c, double position, double velocity, double reference_position,
-             double reference_velocity, double reference_acceleration, double force_estimate) {
+             double reference_velocity, double reference_acceleration, double force_estimate,
+             double position_feedforward) {
             return c.step(position, velocity,
                           ReferencePoint<double>{reference_position, reference_velocity, reference_acceleration},
-                          force_estimate);
+                          force_estimate, position_feedforward);
           },
           py::arg("position"), py::arg("velocity"), py::arg("reference_position"), py::arg("reference_velocity"),
-          py::arg("reference_acceleration"), py::arg("force_estimate"),
+          py::arg("reference_acceleration"), py::arg("force_estimate"), py::arg("position_feedforward") = 0.0,
           "The control law (22) at one sample: the ControlTerms (u = command [V]) for the measured x1 [m],\n"
-          "x2 [m/s], the reference x1d [m], x1d' [m/s], x1d'' [m/s^2] and the estimate F_hat [N].");
+          "x2 [m/s], the reference x1d [m], x1d' [m/s], x1d'' [m/s^2], the estimate F_hat [N] and the known\n"
+          "position force fed forward F_ff(x1) [N] (0: none).");
 
   py::class_<LoopParams> params(m, "ClosedLoopParams",
                                 "All parameters of the closed loop; defaults are docs/paper.md's (paper-fig1).");
@@ -384,6 +465,14 @@ u = -k1 p + F_hat - a x2 - b (k2 e' - x1d''), p = e' + k2 e, e = x1 - x1d.)pbdoc
         else throw py::value_error("invalid parameter 'estimator': must be one of none, uio, eso, ndo, smo");
       },
       "the estimate the controller compensates with: none, uio, eso, ndo or smo");
+  params.def_property(
+      "position_force", [](const LoopParams& p) { return maps_of(p.plant.disturbance.position_force); },
+      [](LoopParams& p, const std::vector<ForceMap>& maps) { p.plant.disturbance.position_force = make_position_force(maps); },
+      "the plant's position force: a list of PositionForceMap terms (at most POSITION_FORCE_TERMS), summed into F");
+  params.def_property(
+      "position_feedforward", [](const LoopParams& p) { return maps_of(p.position_feedforward); },
+      [](LoopParams& p, const std::vector<ForceMap>& maps) { p.position_feedforward = make_position_force(maps); },
+      "the controller's known position force (PositionForceMap terms), fed forward at the measured position; [] = none");
   params.def("validate", [](const LoopParams& p) { check(ClosedLoop<double>::validate(p)); },
              "Raises ValueError naming the first invalid parameter.");
 

@@ -1,7 +1,6 @@
 """``servo-cli simulate``: run a scenario, write its MCAP log, print the metrics."""
 from __future__ import annotations
 
-import json
 import os
 
 import click
@@ -15,9 +14,13 @@ from servo_cli.common.progress import Progress
 from servo_cli.sim.scenario import SCENARIOS, Scenario, parameter_info, scenario_by_name
 from servo_cli.sim.simulation_log import simulate_to_log
 from servo_cli.common.config import load_config
-from servo_cli.common.model_file import read_model
+from servo_cli.common.model_file import model_json, read_model
+from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
+from servo_cli.common.position_force import from_toml
+from servo_cli.common.units import KINDS
 
-_CHOICES = {"estimator": ["uio", "eso", "ndo", "smo", "none"], "measurement": ["ideal", "encoder"]}
+_CHOICES = {"estimator": ["uio", "eso", "ndo", "smo", "none"], "measurement": ["ideal", "encoder"],
+            "units": list(KINDS)}
 
 
 def _parameter_options(func):
@@ -37,6 +40,10 @@ def _parameter_options(func):
         unit_text = f" [{unit}]" if unit else ""
         other = getattr(drive, name)
         drive_text = f"; drive-10khz: {other}" if other != default else ""
+        if isinstance(default, bool):  # a flag pair, unset (None) unless given
+            func = click.option(f"{flag}/--no-{flag[2:]}", name, default=None,
+                                help=f"{doc} (default {'on' if default else 'off'})")(func)
+            continue
         func = click.option(
             flag, name, type=ptype, default=None, show_default=False,
             help=f"{doc}{unit_text} (default {default}{drive_text})",
@@ -65,10 +72,13 @@ Examples:
   servo-cli simulate --model axis-model.toml --dt 1e-3 -o my-axis.mcap
   servo-cli simulate --no-log --duration 0.5
 
-A TOML config holds parameter names as keys (optionally `scenario = "drive-10khz"`);
-options given on the command line override it. A model file of servo-cli identify is a
-config too: its [plant] table is read, its [identification] table (offset, per-direction
-friction, the fit) is skipped: the simulated plant has no place for those."""
+A TOML config holds parameter names as keys (optionally `scenario = "drive-10khz"`) and
+optionally [[position_force]] tables (the model file's format: period, harmonics n, amplitude,
+phase), the position force added to F; options given on the command line override it. A model
+file of servo-cli identify is a config too: its [plant] table and its [[position_force]] are
+read, its [identification] table (offset, per-direction friction, the fit) is skipped: the
+simulated plant has no place for those. --position-force-feedforward feeds the position force
+forward in the controller (22) (docs/replay.md, "Simulating a position force")."""
 )
 @click.option("--scenario", "scenario_name", type=click.Choice(sorted(SCENARIOS)), default=None,
               help="Named scenario to start from (default paper-fig1, the docs/paper.md defaults).")
@@ -95,13 +105,17 @@ def simulate(scenario_name, config_path, model_path, output, no_log, log_topics,
         file_params = load_config(config_path)
         base_name = base_name or file_params.pop("scenario", None)
         file_params.pop("scenario", None)
+        if POSITION_FORCE_TABLE in file_params:  # checked here, so that an error names the file
+            file_params[POSITION_FORCE_TABLE] = from_toml(file_params[POSITION_FORCE_TABLE], config_path)
     scenario = scenario_by_name(base_name or "paper-fig1")
     scenario = Scenario.from_mapping(file_params, scenario)
     extra = None
     if model_path is not None:
         model = read_model(model_path)
         scenario = Scenario.from_mapping(model["plant"], scenario)
-        extra = {"model": json.dumps(model, sort_keys=True), "model_file": os.path.basename(model_path)}
+        if model[POSITION_FORCE_TABLE]:
+            scenario = scenario.replace(position_force=model[POSITION_FORCE_TABLE])
+        extra = {"model": model_json(model), "model_file": os.path.basename(model_path)}
     scenario = Scenario.from_mapping({k: v for k, v in overrides.items() if v is not None}, scenario)
     scenario.validate()
     if t_min != t_min:  # NaN: no sample would be in the metrics window
@@ -130,6 +144,9 @@ def simulate(scenario_name, config_path, model_path, output, no_log, log_topics,
         return
     click.echo(f"scenario {scenario.name}: {scenario.samples} samples at {1 / scenario.dt:g} Hz, "
                f"compensating with {scenario.estimator}")
+    if scenario.position_force:
+        click.echo(f"position force: {len(scenario.position_force)} term(s)"
+                   f"{', fed forward in the controller' if scenario.position_force_feedforward else ''}")
     print_metrics(metrics)
     if path is not None:
         click.echo(f"wrote {display(path)}")

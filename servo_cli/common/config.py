@@ -33,14 +33,23 @@ def read_toml(path: str) -> dict[str, Any]:
         raise ServoCliError(f"{path}: not a usable TOML file: {' '.join(str(exc).split())[:200]}") from None
 
 
+#: An array of tables a config passes through as it is (the position force: checked by its reader,
+#: servo_cli.common.position_force.from_toml).
+ARRAY_TABLES = ("position_force",)
+
+
 def load_config(path: str) -> dict[str, Any]:
     """Flat parameter table from a TOML file (a ``[scenario]`` or ``[plant]`` table is flattened
     too; an ``[identification]`` table, written by ``servo-cli identify`` with what the
-    simulation has no parameter for, is skipped)."""
+    simulation has no parameter for, is skipped; the ``[[position_force]]`` array of tables is
+    kept as it is, a list under ``position_force``)."""
     data = read_toml(path)
     flat: dict[str, Any] = {}
     for key, value in data.items():
         if key in IGNORED_TABLES and isinstance(value, dict):
+            continue
+        if key in ARRAY_TABLES and isinstance(value, list):
+            flat[key] = value
             continue
         if isinstance(value, dict):
             for k, v in value.items():

@@ -82,6 +82,22 @@ def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
     return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info, POSITION_FORCE_TABLE: terms}
 
 
+def model_dict(model: Mapping[str, Any]) -> dict[str, Any]:
+    """A model of :func:`read_model` as plain JSON-able data (the position force as its
+    ``[[position_force]]`` tables, a list of dicts)."""
+    doc = dict(model)
+    doc[POSITION_FORCE_TABLE] = [t.as_dict() if isinstance(t, PositionForceTerm) else t
+                                 for t in doc.get(POSITION_FORCE_TABLE, ())]
+    return doc
+
+
+def model_json(model: Mapping[str, Any]) -> str:
+    """:func:`model_dict` as canonical JSON (sorted keys), for a log's or an output's metadata."""
+    import json
+
+    return json.dumps(model_dict(model), sort_keys=True)
+
+
 def check_plant(plant: Mapping[str, Any], where: str) -> None:
     """The rules of a ``[plant]`` table (known keys, finite numbers, ``a`` and ``b`` present,
     ``b > 0``), checked when a model file is read and before one is written; the error starts

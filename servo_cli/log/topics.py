@@ -40,7 +40,7 @@ DRIVE_SAMPLE = MessageSchema(
 PLANT_STATE = MessageSchema("servo_uio/msg/PlantState", _f64("position", "velocity"))
 #: ``/truth/force``: the true lumped disturbance and its parts.
 DISTURBANCE = MessageSchema(
-    "servo_uio/msg/Disturbance", _f64("total", "friction", "ripple", "load")
+    "servo_uio/msg/Disturbance", _f64("total", "friction", "ripple", "load", "position_force")
 )
 #: ``/reference``: the desired trajectory and its analytic derivatives.
 REFERENCE = MessageSchema("servo_uio/msg/Reference", _f64("position", "velocity", "acceleration"))
@@ -58,6 +58,7 @@ CONTROL_TERMS = MessageSchema(
         "feedforward",
         "command",
         "voltage",
+        "position_feedforward",
     ),
 )
 

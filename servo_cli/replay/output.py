@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError, named_os_error
+from servo_cli.common.model_file import model_json
 from servo_cli.common.redact import base_name, redact_text
 from servo_cli.common.storage import Staging
 from servo_cli.log import LogWriter, MessageSchema, topics
@@ -163,7 +164,7 @@ def replay_metadata(source: str, options_summary: dict) -> dict[str, str]:
         "replay": json.dumps(options_summary, sort_keys=True),
     }
     if options_summary.get("model") is not None:  # replay --model FILE: the model file's tables
-        meta["model"] = json.dumps(options_summary["model"], sort_keys=True)
+        meta["model"] = model_json(options_summary["model"])
     if "dt" in options_summary:
         meta["sample_time"] = repr(float(options_summary["dt"]))
     for key in ("a", "b", "k", "p", "L", "sigma", "smo_k"):

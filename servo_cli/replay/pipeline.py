@@ -37,6 +37,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.model_file import model_dict
 from servo_cli.common.redact import redact
 from servo_cli.sim.metrics import sum_of_squares, worse
 from servo_cli.replay.decoder import field_path_factory
@@ -503,7 +504,8 @@ class _Setup:
     def summary(self) -> dict:
         return {"estimators": list(self.options.estimators), "uio_form": self.options.uio_form, "dt": self.probe.dt,
                 "parameters": self.params, "position": str(self.position), "voltage": str(self.voltage),
-                "position_scale": self.scale, "voltage_gain": self.gain, "model": self.options.model,
+                "position_scale": self.scale, "voltage_gain": self.gain,
+                "model": None if self.options.model is None else model_dict(self.options.model),
                 **({"window": self.options.window.as_dict()} if self.options.window is not None else {})}
 
 

@@ -11,8 +11,14 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
 from servo_cli import _core
+from servo_cli.common.errors import ServoCliError
+from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
+from servo_cli.common.position_force import PositionForceTerm, from_toml
+from servo_cli.common.units import DEFAULT_KIND, KINDS
 
 _DEFAULT = _core.ClosedLoopParams()
+#: Fields of the scenario that are not one ``ClosedLoopParams`` number each (set by ``to_params``).
+_SPECIAL = ("name", "duration", "units", POSITION_FORCE_TABLE, "position_force_feedforward")
 
 
 def _d(name: str, unit: str, doc: str) -> Any:
@@ -25,7 +31,12 @@ class Scenario:
 
     Plant (1)-(2): ``x1' = x2``, ``b x2' = a x2 + u - F`` with
     ``F = [f_c + (f_s - f_c) exp(-(x2/x_s)^2)] sign(x2) + B x2 + A_r sin(omega x1 + phi)
-    + A_l sin(2 pi f_l t + phi_l)``, controller (22), estimators (5), (12), (14), (16)+(18).
+    + F_p(x1) + A_l sin(2 pi f_l t + phi_l)``, controller (22), estimators (5), (12), (14), (16)+(18).
+
+    ``F_p`` is the position force, a sum of :class:`~servo_cli.common.position_force.PositionForceTerm`
+    (``position_force``, a scenario TOML's ``[[position_force]]`` tables; at most 8 terms of
+    harmonics 1 .. 64, the C++ plant's capacity); ``position_force_feedforward`` feeds the same
+    map forward in the controller (22), at the measured position.
     """
 
     name: str = field(default="custom", metadata={"unit": "", "doc": "scenario name"})
@@ -63,6 +74,13 @@ class Scenario:
     voltage_limit: float = _d("voltage_limit", "V", "voltage saturation |u| <= limit (inf = none)")
     initial_position: float = _d("initial_position", "m", "x1(0)")
     initial_velocity: float = _d("initial_velocity", "m/s", "x2(0)")
+    # position force (a scenario TOML's [[position_force]] tables), its feed-forward, the units
+    position_force: tuple[PositionForceTerm, ...] = field(
+        default=(), metadata={"unit": "N", "doc": "position force F_p(x1): [[position_force]] tables (TOML only)"})
+    position_force_feedforward: bool = field(
+        default=False, metadata={"unit": "", "doc": "feed the position force map forward in the controller (22)"})
+    units: str = field(default=DEFAULT_KIND, metadata={
+        "unit": "", "doc": "axis kind written to the log's metadata (axis_units): linear or rotary"})
 
     # ------------------------------------------------------------------------------------
     @property
@@ -72,7 +90,7 @@ class Scenario:
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some parameters changed (unknown names raise ``ValueError``)."""
-        unknown = sorted(set(changes) - set(parameter_names()) - {"name"})
+        unknown = sorted(set(changes) - {f.name for f in fields(self)})
         if unknown:
             raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
         return dataclasses.replace(self, **changes)
@@ -82,7 +100,7 @@ class Scenario:
         self.validate_python_side()
         params = _core.ClosedLoopParams()
         for f in fields(self):
-            if f.name in ("name", "duration"):
+            if f.name in _SPECIAL:
                 continue
             value = getattr(self, f.name)
             default = getattr(_DEFAULT, f.name)
@@ -93,6 +111,9 @@ class Scenario:
                     f"invalid parameter '{f.name}': expected {_kind(default)}, got {type(value).__name__} {value!r}"
                 )
             setattr(params, f.name, value)
+        maps = position_force_maps(self.position_force)
+        params.position_force = maps
+        params.position_feedforward = maps if self.position_force_feedforward else []
         params.validate()
         return params
 
@@ -109,6 +130,13 @@ class Scenario:
             raise ValueError("invalid parameter 'dt': must be finite and > 0")
         if self.samples < 1:
             raise ValueError("invalid parameter 'duration': must be at least one sample time dt")
+        if self.units not in KINDS:
+            raise ValueError(f"invalid parameter 'units' = {self.units!r}: must be linear or rotary")
+        if not isinstance(self.position_force_feedforward, bool):
+            raise ValueError("invalid parameter 'position_force_feedforward': must be true or false")
+        if self.position_force_feedforward and not self.position_force:
+            raise ValueError("invalid parameter 'position_force_feedforward': there is no position force to feed "
+                             "forward (give [[position_force]] tables)")
         from servo_cli.common.parameters import in_bounds, rule_of
 
         for name in ("a", "b", "k", "p", "L", "sigma", "smo_k"):  # the physical bounds (docs/errors.md)
@@ -116,8 +144,11 @@ class Scenario:
                 raise ValueError(f"invalid parameter '{name}' = {getattr(self, name)!r}: must be {rule_of(name)}")
 
     def as_dict(self) -> dict[str, Any]:
-        """All parameters as a plain dict (JSON-friendly: inf stays a float)."""
-        return dataclasses.asdict(self)
+        """All parameters as a plain dict (JSON-friendly: inf stays a float; the position force as
+        its ``[[position_force]]`` tables, a list of dicts that :meth:`from_mapping` reads back)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out[POSITION_FORCE_TABLE] = [t.as_dict() for t in self.position_force]
+        return out
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], base: "Scenario | None" = None) -> "Scenario":
@@ -130,8 +161,15 @@ class Scenario:
             if name not in types:
                 raise ValueError(f"unknown parameter '{key}'")
             current = getattr(base, name)
+            if name == POSITION_FORCE_TABLE:
+                changes[name] = _position_force_of(value)
+                continue
             try:
-                if isinstance(current, str):
+                if isinstance(current, bool):
+                    if not isinstance(value, bool):
+                        raise TypeError
+                    changes[name] = value
+                elif isinstance(current, str):
                     if not isinstance(value, str):
                         raise TypeError
                     changes[name] = value
@@ -149,18 +187,47 @@ class Scenario:
 
 
 def _kind(value: Any) -> str:
-    return {str: "a string", int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
+    return {str: "a string", int: "an integer", float: "a number", bool: "true or false"}.get(
+        type(value), type(value).__name__)
+
+
+def _position_force_of(value: Any) -> tuple[PositionForceTerm, ...]:
+    """``position_force`` of a mapping: terms as they are, or ``[[position_force]]`` tables
+    (checked by :func:`~servo_cli.common.position_force.from_toml`; ``ValueError`` on a bad one)."""
+    if isinstance(value, tuple) and all(isinstance(t, PositionForceTerm) for t in value):
+        return value
+    try:
+        return from_toml(value, "invalid parameter 'position_force'")
+    except ServoCliError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def position_force_maps(terms: tuple[PositionForceTerm, ...]) -> list:
+    """The C++ maps (``_core.PositionForceMap``) of the terms; ``ValueError`` names a bad one."""
+    maps = []
+    for i, t in enumerate(terms):
+        try:
+            maps.append(_core.PositionForceMap(float(t.period), [int(h.n) for h in t.harmonics],
+                                               [float(h.amplitude) for h in t.harmonics],
+                                               [float(h.phase) for h in t.harmonics]))
+        except ValueError as exc:
+            raise ValueError(f"invalid parameter 'position_force' (term {i + 1}): {exc}") from None
+    if len(maps) > _core.POSITION_FORCE_TERMS:
+        raise ValueError(f"invalid parameter 'position_force': at most {_core.POSITION_FORCE_TERMS} terms")
+    return maps
 
 
 def parameter_names() -> list[str]:
-    """The settable parameters, in declaration order (without ``name``)."""
-    return [f.name for f in fields(Scenario) if f.name != "name"]
+    """The settable parameters that take one value, in declaration order (without ``name`` and the
+    ``position_force`` tables)."""
+    return [f.name for f in fields(Scenario) if f.name not in ("name", POSITION_FORCE_TABLE)]
 
 
 def parameter_info() -> list[tuple[str, str, str, Any]]:
-    """(name, unit, description, default) for every settable parameter."""
+    """(name, unit, description, default) for every parameter of :func:`parameter_names`."""
     default = Scenario()
-    return [(f.name, f.metadata["unit"], f.metadata["doc"], getattr(default, f.name)) for f in fields(Scenario) if f.name != "name"]
+    return [(f.name, f.metadata["unit"], f.metadata["doc"], getattr(default, f.name)) for f in fields(Scenario)
+            if f.name in parameter_names()]
 
 
 PAPER_FIG1 = Scenario(name="paper-fig1")

@@ -9,18 +9,23 @@ from typing import Any, Callable
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.units import METADATA_KEY
 from servo_cli.log import LogReader, LogWriter, topics
 from servo_cli.log.errors import one_line
 from servo_cli.sim.scenario import Scenario
 
-#: Version of the log layout (topics, schemas, metadata keys).
-FORMAT_VERSION = "1"
+#: Version of the log layout (topics, schemas, metadata keys): 2 added ``/truth/force``
+#: ``position_force``, ``/control`` ``position_feedforward`` and the ``axis_units`` key.
+FORMAT_VERSION = "2"
+#: Fields a version-1 log lacks: read as zeros from such a log.
+_ADDED_FIELDS = {"position_force", "position_feedforward"}
 
 # topic -> {field: signal name in a ClosedLoop.run() block}
 _SIGNALS: dict[str, dict[str, str]] = {
     topics.DRIVE_TOPIC: {"encoder_counts": "encoder_counts", "position": "measured_position", "voltage": "voltage"},
     topics.TRUTH_STATE_TOPIC: {"position": "position", "velocity": "velocity"},
-    topics.TRUTH_FORCE_TOPIC: {"total": "force", "friction": "friction", "ripple": "ripple", "load": "load"},
+    topics.TRUTH_FORCE_TOPIC: {"total": "force", "friction": "friction", "ripple": "ripple", "load": "load",
+                               "position_force": "position_force"},
     topics.REFERENCE_TOPIC: {
         "position": "reference_position",
         "velocity": "reference_velocity",
@@ -36,6 +41,7 @@ _SIGNALS: dict[str, dict[str, str]] = {
         "feedforward": "feedforward",
         "command": "command",
         "voltage": "voltage",
+        "position_feedforward": "position_feedforward",
     },
 }
 
@@ -64,6 +70,7 @@ def log_metadata(scenario: Scenario) -> dict[str, str]:
         "format_version": FORMAT_VERSION,
         "source": "simulate",
         "scenario": scenario.name,
+        METADATA_KEY: scenario.units,
         "parameters": parameters_json(scenario),
         "sample_time": repr(float(scenario.dt)),
         "position_topic": f"{topics.DRIVE_TOPIC}:position",
@@ -159,7 +166,8 @@ def check_simulation_log(reader: LogReader, name: str) -> tuple[Scenario | None,
     wanted = [t for t in _SIGNALS if t in reader.topics]
     for topic in wanted:
         schema = reader.channel(topic).fixed_schema
-        lacking = [f for f in _SIGNALS[topic] if schema is not None and f not in schema.field_names]
+        lacking = [f for f in _SIGNALS[topic] if schema is not None and f not in schema.field_names
+                   and f not in _ADDED_FIELDS]
         if lacking:
             raise ServoCliError(f"{name}: topic {topic!r} has schema {schema.name!r}, without the field(s) "
                                 f"{', '.join(lacking)} of a simulation log")
@@ -176,7 +184,9 @@ def read_simulation_log(path: str | os.PathLike[str]) -> tuple[Scenario | None, 
     name = os.fspath(path)
     with LogReader(path) as reader:
         scenario, wanted = check_simulation_log(reader, name)
-        data = reader.read_all(wanted)
+        present = {t: [f for f in _SIGNALS[t] if reader.channel(t).fixed_schema is None
+                       or f in reader.channel(t).fixed_schema.field_names] for t in wanted}
+        data = reader.read_all(wanted, present)
     counts = {topic: len(data[topic]["log_time"]) for topic in wanted}
     if len(set(counts.values())) > 1:
         listed = ", ".join(f"{t} {n}" for t, n in counts.items())
@@ -185,7 +195,10 @@ def read_simulation_log(path: str | os.PathLike[str]) -> tuple[Scenario | None, 
     signals: dict[str, np.ndarray] = {}
     for topic in wanted:
         for fieldname, signal in _SIGNALS[topic].items():
-            signals.setdefault(signal, data[topic][fieldname])
+            if fieldname in data[topic]:
+                signals.setdefault(signal, data[topic][fieldname])
+            else:  # a version-1 log: no position force, no feed-forward
+                signals.setdefault(signal, np.zeros(len(data[topic]["log_time"])))
         signals.setdefault("log_time", data[topic]["log_time"])
     if "log_time" in signals:
         t = signals["log_time"]

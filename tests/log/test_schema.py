@@ -104,7 +104,7 @@ def test_project_topics_match_design():
             [("encoder_counts", "int64"), ("position", "float64"), ("voltage", "float64")],
         ),
         "/truth/state": ("servo_uio/msg/PlantState", ["position", "velocity"]),
-        "/truth/force": ("servo_uio/msg/Disturbance", ["total", "friction", "ripple", "load"]),
+        "/truth/force": ("servo_uio/msg/Disturbance", ["total", "friction", "ripple", "load", "position_force"]),
         "/reference": ("servo_uio/msg/Reference", ["position", "velocity", "acceleration"]),
         "/estimate/uio": ("servo_uio/msg/ForceEstimate", ["force"]),
         "/estimate/eso": ("servo_uio/msg/ForceEstimate", ["force"]),
@@ -121,6 +121,7 @@ def test_project_topics_match_design():
                 "feedforward",
                 "command",
                 "voltage",
+                "position_feedforward",
             ],
         ),
     }

@@ -127,6 +127,7 @@ class ClosedLoop {
     smo_.reset();
     encoder_.reset(params_.initial.position);
     previous_voltage_ = Scalar(0);
+    previous_known_ = Scalar(0);
     index_ = 0;
   }
 
@@ -144,13 +145,24 @@ class ClosedLoop {
       r.measured.position = r.state.position;
       r.measured.velocity = r.state.velocity;
     }
-    const Sample<Scalar> sample{r.measured.position, r.measured.velocity, previous_voltage_};
+    // With a position feed-forward the estimators see the voltage less the feed-forward it held
+    // (u - F_ff: the known part taken out), so they estimate the rest, F - F_ff; the controller
+    // adds both, and the record holds F_hat + F_ff(x1), the loop's estimate of F.
+    const bool feeds_forward = params_.position_feedforward.terms > 0;
+    const Scalar known = feeds_forward ? params_.position_feedforward(r.measured.position) : Scalar(0);
+    const Sample<Scalar> sample{r.measured.position, r.measured.velocity, previous_voltage_ - previous_known_};
     r.uio = uio_.step(sample);
     r.eso = eso_.step(sample);
     r.ndo = ndo_.step(sample);
     r.smo = smo_.step(sample);
-    const Scalar known = params_.position_feedforward.terms ? params_.position_feedforward(r.measured.position) : Scalar(0);
     r.control = controller_.step(r.measured.position, r.measured.velocity, r.reference, compensation(r), known);
+    if (feeds_forward) {
+      r.uio += known;
+      r.eso += known;
+      r.ndo += known;
+      r.smo += known;
+    }
+    previous_known_ = known;
     const Scalar lim = params_.voltage_limit;
     const Scalar u = r.control.command;
     // Saturate; a non-finite command (it cannot arise from validated parameters) applies 0 V.
@@ -200,6 +212,7 @@ class ClosedLoop {
   TrackingController<Scalar> controller_{};
   Encoder<Scalar> encoder_{};
   Scalar previous_voltage_{0};
+  Scalar previous_known_{0};  ///< the feed-forward held with previous_voltage_
   std::int64_t index_{0};
 };
 

@@ -9,9 +9,10 @@
 ///
 /// Optional position feed-forward: a known position force F_ff(x) (gravity, cogging: a
 /// PositionForce map evaluated at the measured position) is added to the input like the
-/// estimate, u += F_ff(x1), so that e_F = F - F_hat - F_ff; with the estimator running on the
-/// same voltage it then sees (and estimates) F - F_ff filtered. 0 (the default) changes
-/// nothing: the sum is the same to the bit.
+/// estimate, u += F_ff(x1), so that e_F = F - F_hat - F_ff. The estimator must then estimate
+/// F - F_ff, the rest: ClosedLoop feeds it the voltage less the feed-forward (u - F_ff), as
+/// `servo-cli replay --compensate-model` does. 0 (the default) changes nothing: the sum is the
+/// same to the bit.
 
 #include "model.hpp"
 #include "reference.hpp"
