@@ -6,8 +6,9 @@ import json
 import click
 
 from servo_cli.common import strict_json
-from servo_cli.common.redact import display, escape, redact_text
+from servo_cli.common.redact import base_name, display, escape, redact_text
 
+from servo_cli.common.errors import ServoCliError
 from servo_cli.common.model_file import read_model
 from servo_cli.replay.many import expand_logs, fill_pattern, output_paths, replay_many
 from servo_cli.common.outputs import check_output
@@ -69,6 +70,10 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
               help="Model file (servo-cli identify -o): a and b from its [plant] table (--a/--b override); "
                    "recorded in the output's metadata.")
+@click.option("--compensate-model", is_flag=True,
+              help="Subtract the model's force (its friction, ripple and [[position_force]]: F_model(x, v)) from the "
+                   "voltage before the estimators: the estimates are then the residual, what the model does not "
+                   "explain (docs/replay.md, needs --model; the true F is then not scored).")
 @click.option("--a", "a", type=float, default=None, help="Plant a [N s/m].")
 @click.option("--b", "b", type=float, default=None, help="Plant b, the moving mass [kg].")
 @click.option("--k", "k", type=float, default=None, help="UIO filter constant [s].")
@@ -93,11 +98,13 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
-                   model_path, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, start, end,
+                   model_path, compensate_model, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, start, end,
                    as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
     TimeWindow.of(start, end)  # checked before any log is read
+    if compensate_model and model_path is None:
+        raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
     paths = expand_logs(logs)
     model, a, b = _with_model(model_path, a, b)
     options = ReplayOptions(
@@ -106,6 +113,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         parameters=ReplayParameters(a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k),
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
         max_position=max_position, max_voltage=max_voltage, model=model, start=start, end=end,
+        model_file=None if model_path is None else base_name(model_path), compensate_model=compensate_model,
     )
     if len(paths) > 1 or summary is not None:
         _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min,
@@ -140,6 +148,10 @@ def _print_result(result, t_min: float) -> None:
                    f"{w['first']:.6g} s)")
     click.echo(f"position {escape(result.position)}, voltage {escape(result.voltage)}")
     click.echo(f"estimators {', '.join(result.estimators)} (UIO from the {result.uio_form})")
+    if result.compensated_model:
+        click.echo(f"compensated model {escape(str(result.model_file))}: the estimates are the residual F - F_model "
+                   f"(friction {result.model_force['friction']}, {result.model_force['position_force_terms']} position "
+                   f"force term(s){', ripple' if result.model_force['ripple'] else ''} subtracted)")
     _print_timing_and_samples(result)
     _print_tables(result, t_min)
     if result.output:

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from servo_cli.common.model_force import friction_force
+
 FRICTION_MODELS = ("coulomb", "asymmetric", "stribeck")
 
 
@@ -154,16 +156,10 @@ def named_parameters(model: FrictionModel, theta: np.ndarray, cov: np.ndarray,
 def friction_curve(kind: str, parameters: dict[str, float], velocity: np.ndarray) -> np.ndarray:
     """``F_model`` (without ripple) at the velocities ``v``, from named parameters, including
     the viscous part ``-a v`` the identification lumps into ``a`` (so the curve is the whole
-    velocity-dependent force the axis opposes to motion besides ``b x''``)."""
+    velocity-dependent force the axis opposes to motion besides ``b x''``): the model's friction
+    of :func:`servo_cli.common.model_force.friction_force` less the plant's ``a v``."""
     v = np.asarray(velocity, dtype=np.float64)
-    p = parameters
-    if kind == "asymmetric":
-        return np.where(v > 0, p["friction_coulomb_positive"] + p["friction_viscous_positive"] * v,
-                        np.where(v < 0, -p["friction_coulomb_negative"] + p["friction_viscous_negative"] * v, 0.0))
-    level = np.full_like(v, p["friction_coulomb"])
-    if kind == "stribeck":
-        level = level + (p["friction_static"] - p["friction_coulomb"]) * np.exp(-((v / p["stribeck_velocity"]) ** 2))
-    return level * np.sign(v) + p["offset"] - p["a"] * v
+    return friction_force(kind, parameters, v) - parameters["a"] * v
 
 
 def theta_from_parameters(model: FrictionModel, parameters: dict[str, float]) -> np.ndarray:

@@ -85,11 +85,22 @@ def make_estimators(names: Sequence[str], params: dict, dt: float, uio_form: str
 class EstimatorChain:
     """The estimators plus the state a replay carries across blocks: the last position (for
     the velocity difference), the last velocity (for splitting a long interval) and the last
-    voltage (held over the next interval)."""
+    voltage (held over the next interval).
 
-    def __init__(self, estimators: dict, dt: float) -> None:
+    With ``model_force`` (:class:`servo_cli.common.model_force.ModelForce`, ``replay
+    --compensate-model``) the estimators are fed ``u' = u - F_model`` instead of the voltage
+    ``u``, so that they estimate what the model does not explain. ``F_model`` is taken per
+    interval, as the voltage is: for the interval ending at sample n (whose voltage is
+    ``u[n-1]``), at its midpoint, the position ``(x[n-1] + x[n])/2`` and the velocity
+    ``(x[n] - x[n-1])/d[n]`` (the backward difference over the interval: its mean velocity, the
+    midpoint's to second order; on the per-interval path over its own length ``d[n]``, not
+    re-timed). Causal and per block: sample n needs only x[n-1] and x[n]. After a restart the
+    first interval carries no motion (v = 0, ``sign(0) = 0``)."""
+
+    def __init__(self, estimators: dict, dt: float, model_force=None) -> None:
         self.estimators = estimators
         self.dt = dt
+        self.model_force = model_force
         self.limit = min((e.max_interval for e in estimators.values()), default=np.inf)
         self.last_x: float | None = None
         self.last_v = 0.0  # the velocity last fed
@@ -119,6 +130,12 @@ class EstimatorChain:
         u_prev = np.empty_like(u)
         u_prev[0] = self.last_u
         u_prev[1:] = u[:-1]
+        if self.model_force is not None:
+            x_prev = np.empty_like(x)
+            x_prev[0] = self.last_x
+            x_prev[1:] = x[:-1]
+            moved = x - x_prev
+            u_prev -= self.model_force.evaluate(x_prev + 0.5 * moved, moved / (self.dt if intervals is None else intervals))
         if intervals is None:
             v = np.diff(x, prepend=self.last_x) / self.dt
             out = {name: est.run(x, v, u_prev) for name, est in self.estimators.items()}

@@ -163,6 +163,10 @@ def replay_metadata(source: str, options_summary: dict) -> dict[str, str]:
         "estimators": ",".join(options_summary.get("estimators", ())),
         "replay": json.dumps(options_summary, sort_keys=True),
     }
+    if options_summary.get("compensated_model"):  # --compensate-model: the estimates are the residual
+        meta["compensated_model"] = "true"
+        meta["model_file"] = base_name(str(options_summary.get("model_file") or ""))
+        meta["estimates_are"] = "the residual F - F_model: the force the model does not explain"
     if options_summary.get("model") is not None:  # replay --model FILE: the model file's tables
         meta["model"] = model_json(options_summary["model"])
     if "dt" in options_summary:

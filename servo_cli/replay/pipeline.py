@@ -38,6 +38,7 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.model_file import model_dict
+from servo_cli.common.model_force import model_force
 from servo_cli.common.redact import redact
 from servo_cli.sim.metrics import sum_of_squares, worse
 from servo_cli.replay.decoder import field_path_factory
@@ -87,6 +88,10 @@ class ReplayOptions:
     max_position: float = 1e3  # |x1| beyond this [m] is a bad sample
     max_voltage: float = 1e6  # |u| beyond this (after the gain) is a bad sample
     model: dict | None = None  # a model file's tables (--model), recorded in the output's metadata
+    model_file: str | None = None  # its name, for the summary and the output's metadata
+    #: --compensate-model: subtract the model's force F_model(x, v) from the voltage before the
+    #: estimators (common.model_force; EstimatorChain): the estimates are then the residual.
+    compensate_model: bool = False
     start: float | None = None  # [s] from the log's start (its first replayed sample): the window's first time
     end: float | None = None  # [s] from the log's start: the window's last time (None: to the log's end)
 
@@ -136,6 +141,11 @@ class ReplayResult:
     #: and last sample replayed, from the log's start) and "log_start_ns" (the log's start, its
     #: log_time); None for the whole log.
     window: dict | None = None
+    #: --compensate-model: the estimates are the residual F - F_model of ``model_file``.
+    compensated_model: bool = False
+    model_file: str | None = None
+    #: What was subtracted (ModelForce.describe), with --compensate-model.
+    model_force: dict | None = None
     #: Estimates that are not finite (NaN or infinite: a diverged estimator), per estimator:
     #: its statistics and metrics are then NaN (null in JSON), never a number (docs/errors.md).
     non_finite: dict[str, int] = field(default_factory=dict)
@@ -169,7 +179,12 @@ class ReplayResult:
             "timing": self.timing,
             "assumed": self.assumed,
             "window": self.window,
+            "compensated_model": self.compensated_model,
         }
+        if self.compensated_model:
+            out["model_file"] = self.model_file
+            out["model_force"] = self.model_force
+            out["estimates_are"] = "the residual F - F_model: the force the model does not explain"
         if self.damage is not None:
             span = getattr(self.damage, "time_span", None)
             out["damage"] = {"reason": getattr(self.damage, "reason", ""),
@@ -506,6 +521,8 @@ class _Setup:
                 "parameters": self.params, "position": str(self.position), "voltage": str(self.voltage),
                 "position_scale": self.scale, "voltage_gain": self.gain,
                 "model": None if self.options.model is None else model_dict(self.options.model),
+                "compensated_model": self.options.compensate_model,
+                **({"model_file": self.options.model_file} if self.options.compensate_model else {}),
                 **({"window": self.options.window.as_dict()} if self.options.window is not None else {})}
 
 
@@ -513,6 +530,8 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
     """Signals, parameters (with defaults), the sample time and its limits, the chain."""
     derive_sigma = "smo" in options.estimators and options.parameters.sigma is None
     position, voltage, truth, res = resolve(reader, options, sigma_derivable=derive_sigma)
+    if options.compensate_model:  # the estimates are a residual, not F: nothing to score against the true F
+        truth = None
     paths.update(paths_by_topic(position, voltage, truth))
     params, assumed = res["params"], res["assumed"]
     if res["sample_time"] is not None:
@@ -526,7 +545,9 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
         params["sigma"] = assumed["sigma"] = _first_uio_pass(reader.path, options, params)
     # the estimators' own dt: the measured one, or (within the slack) the limit it just exceeds
     dt = min(probe.dt, interval_limit(options.estimators, params)) if per_interval_only else probe.dt
-    chain = EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), probe.dt)
+    compensation = (model_force(options.model, options.model_file or "--model") if options.compensate_model
+                    else None)
+    chain = EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), probe.dt, compensation)
     tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * probe.dt
     blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)), options.window)
     return _Setup(position, voltage, truth, res["scale"], res["gain"], params, assumed, probe, per_interval_only,
@@ -608,6 +629,9 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         assumed=dict(setup.assumed),
         window=_window(options, run),
         non_finite=dict(run.non_finite),
+        compensated_model=options.compensate_model,
+        model_file=options.model_file if options.compensate_model else None,
+        model_force=setup.chain.model_force.describe() if setup.chain.model_force is not None else None,
     )
 
 
@@ -800,6 +824,8 @@ def _check_options(options: ReplayOptions) -> None:
     )
     if options.window is not None:
         options.window.check()
+    if options.compensate_model and options.model is None:
+        raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
     if options.uio_form not in UIO_FORMS:
         raise ServoCliError(f"unknown UIO form {options.uio_form!r}: choose position or velocity")
     unknown = [e for e in options.estimators if e not in ESTIMATORS]
