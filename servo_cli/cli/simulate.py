@@ -78,7 +78,7 @@ phase), the position force added to F; options given on the command line overrid
 file of servo-cli identify is a config too: its [plant] table and its [[position_force]] are
 read, its [identification] table (offset, per-direction friction, the fit) is skipped: the
 simulated plant has no place for those. --position-force-feedforward feeds the position force
-forward in the controller (22) (docs/replay.md, "Simulating a position force")."""
+forward in the controller (22) (docs/design.md, "Position force")."""
 )
 @click.option("--scenario", "scenario_name", type=click.Choice(sorted(SCENARIOS)), default=None,
               help="Named scenario to start from (default paper-fig1, the docs/paper.md defaults).")
