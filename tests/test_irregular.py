@@ -174,7 +174,7 @@ def _write_log(path, times_ns, x, u, f, metadata=True, chunk_size=None):
                 "truth_topic": f"{topics.TRUTH_FORCE_TOPIC}:total", "a": repr(A), "b": repr(B), "k": repr(K)})
         z = np.zeros(len(x))
         log.write(times_ns, {drive: {"encoder_counts": z.astype(np.int64), "position": x, "voltage": u},
-                             truth: {"total": f, "friction": z, "ripple": z, "load": f}})
+                             truth: {"total": f, "friction": z, "ripple": z, "load": f, "position_force": z}})
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ def recorded(tmp_path_factory):
         z = np.zeros(n)
         log.write(np.rint(t * 1e9).astype(np.int64),
                   {d: {"encoder_counts": z.astype(np.int64), "position": x, "voltage": np.cos(t)},
-                   f: {"total": 10 * np.sin(t), "friction": z, "ripple": z, "load": z}})
+                   f: {"total": 10 * np.sin(t), "friction": z, "ripple": z, "load": z, "position_force": z}})
     return path, t, x
 
 
