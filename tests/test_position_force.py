@@ -96,8 +96,9 @@ def test_core_map_matches_numpy_long_double():
 
 
 def test_core_map_capacity_is_the_model_files_and_rejects_bad_input():
-    assert _core.PositionForceMap.capacity == MAX_HARMONICS
-    assert _core.POSITION_FORCE_TERMS == MAX_TERMS
+    assert _core.PositionForceMap.capacity == MAX_HARMONICS  # replay evaluates any model file
+    assert (_core.POSITION_FORCE_TERMS, _core.POSITION_FORCE_HARMONICS) == (4, 8)  # the simulated plant's
+    assert MAX_TERMS >= 4
     with pytest.raises(ValueError, match="'period'"):
         _core.PositionForceMap(0.0, [1], [1.0], [0.0])
     with pytest.raises(ValueError, match="'period'"):
@@ -110,8 +111,16 @@ def test_core_map_capacity_is_the_model_files_and_rejects_bad_input():
         _core.PositionForceMap(1.0, [1], [math.inf], [0.0])
     assert _core.PositionForceMap(1.0, [], [], []).evaluate(np.array([0.3, 7.0])).tolist() == [0.0, 0.0]
     params = _core.ClosedLoopParams()
-    with pytest.raises(ValueError, match="at most 8 terms"):
-        params.position_force = [_core.PositionForceMap(1.0, [1], [1.0], [0.0])] * (MAX_TERMS + 1)
+    with pytest.raises(ValueError, match="'position_force': at most 4 terms of harmonics 1 .. 8"):
+        params.position_force = [_core.PositionForceMap(1.0, [1], [1.0], [0.0])] * 5
+    with pytest.raises(ValueError, match="'position_feedforward': term 2 has harmonic 9"):
+        params.position_feedforward = [_core.PositionForceMap(1.0, [1], [1.0], [0.0]),
+                                       _core.PositionForceMap(1.0, [9], [1.0], [0.0])]
+    # what the plant holds reads back as it was set
+    params.position_force = [_core.PositionForceMap(0.5, [2, 8], [1.5, -0.25], [0.1, 0.2])]
+    (back,) = params.position_force
+    assert back.period == 0.5 and back.harmonics == 8
+    assert back.amplitude == [0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, -0.25] and back.phase[1] == 0.1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,6 +199,12 @@ def test_scenario_position_force_round_trips_and_bad_tables_are_one_line_errors(
     code, out, err = invoke(["simulate", "--config", bad, "--no-log", "-q"])
     assert code != 0 and not out
     assert len(err.strip().splitlines()) == 1 and "bad.toml" in err and "period" in err
+    # a model file may hold more harmonics than the simulated plant: one line naming the limit
+    big = tmp_path / "big.toml"
+    big.write_text(_terms_toml((PositionForceTerm(1.0, (Harmonic(12, 1.0, 0.0),)),)))
+    code, out, err = invoke(["simulate", "--config", big, "--no-log", "-q"])
+    assert code != 0 and not out
+    assert len(err.strip().splitlines()) == 1 and "harmonic 12" in err and "1 .. 8" in err
 
 
 def test_position_force_absent_changes_nothing():

@@ -184,9 +184,12 @@ py::dict records_to_dict(ClosedLoop<double>& loop, std::int64_t n) {
   return out;
 }
 
-// The position force map of the bindings: one term of up to kPositionForceHarmonics harmonics
-// (the plant's own map type, so that a list of them is a PositionForce).
-using ForceMap = PositionForce<double>::Map;
+// The position force map of the bindings: one term of up to 64 harmonics (the model file's
+// limit, servo_cli.common.position_force.MAX_HARMONICS), so that replay evaluates any model; the
+// plant's PositionForce holds kPositionForceTerms maps of kPositionForceHarmonics, converted.
+constexpr int kBindingHarmonics = 64;
+using ForceMap = PositionForceMap<double, kBindingHarmonics>;
+using PlantForce = PositionForce<double>;
 
 ForceMap make_force_map(double period, const std::vector<int>& n, const std::vector<double>& amplitude,
                         const std::vector<double>& phase) {
@@ -212,17 +215,43 @@ ForceMap make_force_map(double period, const std::vector<int>& n, const std::vec
   return ForceMap(p);
 }
 
-PositionForce<double> make_position_force(const std::vector<ForceMap>& maps) {
-  if (static_cast<int>(maps.size()) > PositionForce<double>::max_terms)
-    throw py::value_error("invalid parameter 'position_force': at most " +
-                          std::to_string(PositionForce<double>::max_terms) + " terms (the plant's capacity)");
-  PositionForce<double> f;
-  for (std::size_t j = 0; j < maps.size(); ++j) check(f.set_term(static_cast<int>(j), maps[j].params()));
+PlantForce make_position_force(const std::vector<ForceMap>& maps, const char* name) {
+  const std::string capacity = std::to_string(PlantForce::max_terms) + " terms of harmonics 1 .. " +
+                               std::to_string(PlantForce::max_harmonics) + " (the simulated plant's capacity)";
+  if (static_cast<int>(maps.size()) > PlantForce::max_terms)
+    throw py::value_error(std::string("invalid parameter '") + name + "': at most " + capacity);
+  PlantForce f;
+  for (std::size_t j = 0; j < maps.size(); ++j) {
+    const ForceMap::Params& q = maps[j].params();
+    if (q.harmonics > PlantForce::max_harmonics)
+      throw py::value_error(std::string("invalid parameter '") + name + "': term " + std::to_string(j + 1) +
+                            " has harmonic " + std::to_string(q.harmonics) + ": at most " + capacity);
+    PlantForce::Map::Params p;
+    p.period = q.period;
+    p.harmonics = q.harmonics;
+    for (int i = 0; i < q.harmonics; ++i) {
+      p.amplitude[i] = q.amplitude[i];
+      p.phase[i] = q.phase[i];
+    }
+    check(f.set_term(static_cast<int>(j), p));
+  }
   return f;
 }
 
-std::vector<ForceMap> maps_of(const PositionForce<double>& f) {
-  return std::vector<ForceMap>(f.map, f.map + f.terms);
+std::vector<ForceMap> maps_of(const PlantForce& f) {
+  std::vector<ForceMap> out;
+  for (int j = 0; j < f.terms; ++j) {
+    const PlantForce::Map::Params& q = f.map[j].params();
+    ForceMap::Params p;
+    p.period = q.period;
+    p.harmonics = q.harmonics;
+    for (int i = 0; i < q.harmonics; ++i) {
+      p.amplitude[i] = q.amplitude[i];
+      p.phase[i] = q.phase[i];
+    }
+    out.emplace_back(p);
+  }
+  return out;
 }
 
 // Flat view of ClosedLoop::Params: one named property per parameter.
@@ -349,7 +378,7 @@ exactly (fmod) before the Chebyshev recurrence. `evaluate(x)` loops in C++ over 
            "The map of the harmonics n (1-based, any order, each once) with amplitudes A_n and phases phi_n [rad];\n"
            "ValueError names a bad parameter (period finite and > 0, n within the capacity, values finite).")
       .def_property_readonly_static("capacity", [](py::object) { return ForceMap::capacity; },
-                                    "Harmonics per map, at most (kPositionForceHarmonics).")
+                                    "Harmonics per map, at most (64, the model file's limit).")
       .def_property_readonly("period", &ForceMap::period, "P [m or rad], the base period.")
       .def_property_readonly("harmonics", &ForceMap::harmonics, "The highest harmonic held (0: no force).")
       .def_property_readonly("amplitude", [](const ForceMap& f) {
@@ -374,7 +403,8 @@ exactly (fmod) before the Chebyshev recurrence. `evaluate(x)` loops in C++ over 
             return out;
           },
           py::arg("x"), "F_p at every position of x (any shape), in C++ with the GIL released.");
-  m.attr("POSITION_FORCE_TERMS") = PositionForce<double>::max_terms;
+  m.attr("POSITION_FORCE_TERMS") = PlantForce::max_terms;          // the simulated plant's capacity
+  m.attr("POSITION_FORCE_HARMONICS") = PlantForce::max_harmonics;
 
   py::class_<ControlTerms<double>>(m, "ControlTerms", "The terms of the control law (22).")
       .def_readonly("tracking_error", &ControlTerms<double>::tracking_error, "e = x1 - x1d [m].")
@@ -467,11 +497,16 @@ u = -k1 p + F_hat - a x2 - b (k2 e' - x1d''), p = e' + k2 e, e = x1 - x1d.)pbdoc
       "the estimate the controller compensates with: none, uio, eso, ndo or smo");
   params.def_property(
       "position_force", [](const LoopParams& p) { return maps_of(p.plant.disturbance.position_force); },
-      [](LoopParams& p, const std::vector<ForceMap>& maps) { p.plant.disturbance.position_force = make_position_force(maps); },
-      "the plant's position force: a list of PositionForceMap terms (at most POSITION_FORCE_TERMS), summed into F");
+      [](LoopParams& p, const std::vector<ForceMap>& maps) {
+        p.plant.disturbance.position_force = make_position_force(maps, "position_force");
+      },
+      "the plant's position force: a list of PositionForceMap terms (at most POSITION_FORCE_TERMS, harmonics\n"
+      "1 .. POSITION_FORCE_HARMONICS), summed into F");
   params.def_property(
       "position_feedforward", [](const LoopParams& p) { return maps_of(p.position_feedforward); },
-      [](LoopParams& p, const std::vector<ForceMap>& maps) { p.position_feedforward = make_position_force(maps); },
+      [](LoopParams& p, const std::vector<ForceMap>& maps) {
+        p.position_feedforward = make_position_force(maps, "position_feedforward");
+      },
       "the controller's known position force (PositionForceMap terms), fed forward at the measured position; [] = none");
   params.def("validate", [](const LoopParams& p) { check(ClosedLoop<double>::validate(p)); },
              "Raises ValueError naming the first invalid parameter.");

@@ -34,9 +34,10 @@ class Scenario:
     + F_p(x1) + A_l sin(2 pi f_l t + phi_l)``, controller (22), estimators (5), (12), (14), (16)+(18).
 
     ``F_p`` is the position force, a sum of :class:`~servo_cli.common.position_force.PositionForceTerm`
-    (``position_force``, a scenario TOML's ``[[position_force]]`` tables; at most 8 terms of
-    harmonics 1 .. 64, the C++ plant's capacity); ``position_force_feedforward`` feeds the same
-    map forward in the controller (22), at the measured position.
+    (``position_force``, a scenario TOML's ``[[position_force]]`` tables; at most 4 terms of
+    harmonics 1 .. 8, the C++ plant's capacity ``_core.POSITION_FORCE_TERMS`` and
+    ``POSITION_FORCE_HARMONICS``); ``position_force_feedforward`` feeds the same map forward in
+    the controller (22), at the measured position.
     """
 
     name: str = field(default="custom", metadata={"unit": "", "doc": "scenario name"})
@@ -212,8 +213,6 @@ def position_force_maps(terms: tuple[PositionForceTerm, ...]) -> list:
                                                [float(h.phase) for h in t.harmonics]))
         except ValueError as exc:
             raise ValueError(f"invalid parameter 'position_force' (term {i + 1}): {exc}") from None
-    if len(maps) > _core.POSITION_FORCE_TERMS:
-        raise ValueError(f"invalid parameter 'position_force': at most {_core.POSITION_FORCE_TERMS} terms")
     return maps
 
 

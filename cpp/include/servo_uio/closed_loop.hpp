@@ -83,7 +83,7 @@ class ClosedLoop {
     if (static_cast<std::uint8_t>(p.compensation) > 4) return Status::invalid("estimator", "none, uio, eso, ndo or smo");
     if (!is_finite(p.initial.position)) return Status::invalid("initial_position", "finite");
     if (!is_finite(p.initial.velocity)) return Status::invalid("initial_velocity", "finite");
-    if (!p.position_feedforward.validate()) return Status::invalid("position_feedforward", "0 .. 8 terms");
+    if (!p.position_feedforward.validate()) return Status::invalid("position_feedforward", "0 .. max_terms terms (the capacity)");
     const Status k = Uio<Scalar>::validate(uio_of(p));
     if (!k) return k;
     const Status e = Eso<Scalar>::validate(eso_of(p));

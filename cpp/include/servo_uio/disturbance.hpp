@@ -11,13 +11,16 @@
 
 namespace servo_uio {
 
-/// Capacity of a PositionForce: terms, and harmonics per term. They are the model file's own
-/// limits (servo_cli.common.position_force MAX_TERMS, MAX_HARMONICS), so that every model file
-/// servo-cli reads simulates; evaluation costs what a term uses (its highest harmonic), not the
-/// capacity, and the memory (8 x 64 x 4 scalars, 16 KB in double) is the plant's, never a
-/// controller's.
-constexpr int kPositionForceTerms = 8;
-constexpr int kPositionForceHarmonics = 64;
+/// Capacity of the plant's PositionForce: terms, and harmonics per term (gravity at 2 pi and a
+/// cogging of a few harmonics at 2 pi / (pole pairs) fit with room to spare). Fixed, no heap:
+/// the closed loop holds three copies (the plant's, its parameters', the feed-forward's), 560
+/// bytes each in float, so that ClosedLoop<float> stays within a small MCU stack. A model file
+/// may hold more (servo_cli.common.position_force: 8 terms of 64 harmonics): `replay
+/// --compensate-model` evaluates any (the bindings' map holds 64), `simulate` refuses a model
+/// beyond this capacity with a one-line error. Evaluation costs what a term uses (its highest
+/// harmonic), not the capacity.
+constexpr int kPositionForceTerms = 4;
+constexpr int kPositionForceHarmonics = 8;
 
 /// @brief A sum of position-force maps, f_p(x) = sum_{j < terms} F_j(x) [N or N m]: gravity at
 /// the period 2 pi and cogging at 2 pi / (pole pairs) are two terms. `terms` = 0: no force.
@@ -34,13 +37,13 @@ struct PositionForce {
   int terms{0};  ///< maps used, 0 .. Terms
 
   Status validate() const noexcept {
-    if (terms < 0 || terms > Terms) return Status::invalid("position_force", "0 .. 8 terms (the plant's capacity)");
+    if (terms < 0 || terms > Terms) return Status::invalid("position_force", "0 .. max_terms terms (the capacity)");
     return Status::success();
   }
 
   /// Sets term `index` (0-based; `terms` grows to cover it); on failure nothing changes.
   Status set_term(int index, const typename Map::Params& p) noexcept {
-    if (index < 0 || index >= Terms) return Status::invalid("position_force", "0 .. 8 terms (the plant's capacity)");
+    if (index < 0 || index >= Terms) return Status::invalid("position_force", "0 .. max_terms terms (the capacity)");
     const Status s = map[index].set_params(p);
     if (s && index >= terms) terms = index + 1;
     return s;
