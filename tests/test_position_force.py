@@ -308,6 +308,12 @@ def test_compensate_model_lowers_the_rms_of_the_estimate_by_80_percent(rotary, t
     assert comp["model_force"] == {"friction": "stribeck", "ripple": False, "position_force_terms": 2}
     before, after = plain["estimate_stats"]["uio"]["rms"], comp["estimate_stats"]["uio"]["rms"]
     assert after <= 0.2 * before, (before, after)  # the target: >= 80 % lower
+    print(f"rms(F_hat) of the UIO: {before:.4g} N m without, {after:.4g} N m with --compensate-model "
+          f"({100 * (1 - after / before):.2f} % lower)")
+    from servo_cli.replay.fleet import summary_row
+
+    assert summary_row(comp)["compensated_model"] is True and summary_row(comp)["model_file"] == "true-model.toml"
+    assert summary_row(plain)["compensated_model"] is False
     with LogReader(out_csv) as r:
         meta = r.metadata[topics.METADATA_NAME]
     assert meta["compensated_model"] == "true" and meta["model_file"] == "true-model.toml"

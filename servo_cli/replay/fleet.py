@@ -11,6 +11,8 @@ One row per log, flat columns (a column a log lacks is null):
 - ``param_<name>`` for each parameter used (``a``, ``b``, ``k``, ..., ``position_scale``);
 - ``<estimator>_mean``, ``_rms``, ``_min``, ``_max``: the estimate of F over t >= t_min;
 - ``<estimator>_error_rms``, ``_error_max``: of F - F_hat, when the log has the true F;
+- ``compensated_model`` (``--compensate-model``: the estimate columns are the residual
+  F - F_model) and ``model_file``;
 - ``non_finite``: null, or why some estimator's columns are NaN (its estimates were not finite);
 - ``window_start``, ``window_end``, ``window_first``, ``window_last``: with ``--start``/``--end``,
   the window as given and the first and last sample replayed [s from the log's start].
@@ -51,6 +53,9 @@ def summary_row(result: Mapping[str, Any]) -> dict[str, Any]:
     for name, metric in (result.get("metrics") or {}).items():
         row[f"{name}_error_rms"] = metric["rms"]
         row[f"{name}_error_max"] = metric["max"]
+    # --compensate-model: the estimate columns are the residual F - F_model of model_file
+    row["compensated_model"] = bool(result.get("compensated_model", False))
+    row["model_file"] = result.get("model_file")
     bad = result.get("non_finite_estimates")
     row["non_finite"] = None if not bad else bad["reason"]  # why an estimator's columns are NaN
     for key in ("start", "end", "first", "last"):
