@@ -22,7 +22,8 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 using Ids = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
 using Mask = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
 
-FrictionColumns columns_of(const std::string& kind, double stribeck_velocity, py::object ripple_omega) {
+FrictionColumns columns_of(const std::string& kind, double stribeck_velocity, py::object ripple_omega,
+                           py::object position_force = py::none()) {
   FrictionColumns c;
   if (kind == "coulomb") {
     c.kind = FrictionColumns::Kind::coulomb;
@@ -39,6 +40,22 @@ FrictionColumns columns_of(const std::string& kind, double stribeck_velocity, py
   if (!ripple_omega.is_none()) {
     c.ripple = true;
     c.ripple_omega = ripple_omega.cast<double>();
+  }
+  if (!position_force.is_none()) {
+    for (const py::handle h : position_force.cast<py::list>()) {
+      const py::tuple t = h.cast<py::tuple>();
+      if (t.size() != 2) throw py::value_error("position_force: (omega, harmonics) pairs");
+      if (c.terms >= FrictionColumns::kMaxTerms)
+        throw py::value_error("position_force: at most " + std::to_string(FrictionColumns::kMaxTerms) + " terms");
+      const double omega = t[0].cast<double>();
+      const int harmonics = t[1].cast<int>();
+      if (!(std::isfinite(omega) && omega > 0)) throw py::value_error("position_force: omega must be finite and > 0");
+      if (harmonics < 1 || harmonics > FrictionColumns::kMaxHarmonics)
+        throw py::value_error("position_force: harmonics must be 1 .. " + std::to_string(FrictionColumns::kMaxHarmonics));
+      c.term_omega[c.terms] = omega;
+      c.term_harmonics[c.terms] = harmonics;
+      ++c.terms;
+    }
   }
   return c;
 }
@@ -383,8 +400,9 @@ H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries ac
 
   m.def(
       "friction_interval_means",
-      [](const std::string& kind, const Array& v, const Array& x, double stribeck_velocity, py::object ripple_omega) {
-        const FrictionColumns c = columns_of(kind, stribeck_velocity, ripple_omega);
+      [](const std::string& kind, const Array& v, const Array& x, double stribeck_velocity, py::object ripple_omega,
+         py::object position_force) {
+        const FrictionColumns c = columns_of(kind, stribeck_velocity, ripple_omega, position_force);
         if (v.ndim() != 1 || x.ndim() != 1 || v.shape(0) != x.shape(0) || v.shape(0) < 1)
           throw py::value_error("v and x must be 1-D arrays of the same length >= 1");
         const py::ssize_t n = v.shape(0) - 1;
@@ -399,12 +417,14 @@ H = 1/(ks+1)^2, the DoublePoleFilter chains (the same numbers). State carries ac
         return out;
       },
       py::arg("kind"), py::arg("v"), py::arg("x"), py::arg("stribeck_velocity") = 0.1,
-      py::arg("ripple_omega") = py::none(),
+      py::arg("ripple_omega") = py::none(), py::arg("position_force") = py::none(),
       R"pbdoc(Means of a friction model's columns over the N intervals between N+1 samples (v, x linear).
 
 The columns of servo_cli.identify.models.FrictionModel.regressors (kind 'coulomb', 'asymmetric'
 or 'stribeck' with stribeck_velocity; ripple_omega adds sin/cos(omega x)); an interval where v
-changes sign is split at the crossing, each part by 3-point Gauss-Legendre. Returns (N, m).)pbdoc");
+changes sign is split at the crossing, each part by 3-point Gauss-Legendre. position_force: a
+list of (omega, harmonics) pairs, each adding sin(n omega x), cos(n omega x), n = 1 .. harmonics,
+their means in closed form (sin(n omega xm) sinc(n omega h), h half the interval's dx). Returns (N, m).)pbdoc");
 
   m.def(
       "block_sums",
@@ -454,7 +474,7 @@ Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pb
           for (std::size_t j = 0; j < width; ++j) cols.push_back({a.data() + j, width});
           keep.push_back(std::move(a));
         }
-        if (cols.empty() || cols.size() > 16) throw py::value_error("block_sums_rows: 1 to 16 columns");
+        if (cols.empty() || cols.size() > 64) throw py::value_error("block_sums_rows: 1 to 64 columns");
         const int p = static_cast<int>(cols.size());
         std::vector<double> xtx, xty, yty;
         std::vector<std::int64_t> count, ids;

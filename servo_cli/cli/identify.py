@@ -18,6 +18,7 @@ from servo_cli.identify.fleet import identify_many, identify_record, write_param
 from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.identify.model_output import model_text
 from servo_cli.identify.models import FRICTION_MODELS
+from servo_cli.identify.position_force import specs_of
 from servo_cli.log.window import TimeWindow
 from servo_cli.replay.many import expand_logs, fill_pattern, output_paths
 
@@ -54,6 +55,11 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--friction", type=click.Choice(FRICTION_MODELS), default="coulomb", show_default=True,
               help="coulomb: Fc sign(v) + offset; asymmetric: level and slope per direction; stribeck: (26).")
 @click.option("--ripple", is_flag=True, help="Add the force ripple A_r sin(omega x + phi), omega found from the data.")
+@click.option("--position-force", "position_force", multiple=True, metavar="PERIOD[:HARMONICS]",
+              help="Add a force periodic in the position, sum_n A_n sin(n 2 pi x / PERIOD + phi_n), n = 1 .. "
+                   "HARMONICS (default 1), linear in its coefficients (repeatable: one term each). Gravity of a "
+                   "rotary axis 6.283185:1, cogging of an 8-pole-pair motor 0.785398:3, a linear motor's "
+                   "ripple 0.02:2; auto[:HARMONICS] searches the period (from one period over the travel up).")
 @click.option("--validate", "validate", multiple=True, type=click.Path(), metavar="OTHER_LOG",
               help="Cross-validate on another log (repeatable): the same figures with the identified parameters.")
 @click.option("--k", "k", type=float, default=None,
@@ -79,16 +85,17 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
-def identify_command(logs, output, summary, force, friction, ripple, validate, k, combine, min_speed, max_low_weight,
+def identify_command(logs, output, summary, force, friction, ripple, position_force, validate, k, combine, min_speed, max_low_weight,
                      plot_path, position, voltage, position_scale, voltage_gain, start, end, as_json, workers, scheduler,
                      backend, quiet):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
     TimeWindow.of(start, end)  # checked before any log is read
+    specs = specs_of(position_force)  # one-line errors before any log is read
     paths = expand_logs(logs)
     options = IdentifyOptions(friction=friction, ripple=ripple, k=k, min_speed=min_speed,
                               max_low_weight=max_low_weight, position=position,
                               voltage=voltage, position_scale=position_scale, voltage_gain=voltage_gain,
-                              keep_signals=plot_path is not None, start=start, end=end)
+                              keep_signals=plot_path is not None, start=start, end=end, position_force=specs)
     if combine and summary is not None:
         raise click.UsageError("--combine fits one model: --summary is for one model per log")
     if len(paths) > 1 and not combine or summary is not None:
@@ -161,6 +168,7 @@ def _print(result, output, plot_path, window=None) -> None:
         click.echo(f"{name:<28} {value:>14.6g} {se:>11.3g} {systematic.get(name, 0.0):>11.3g} {interval:>32}")
     click.echo("  (total = t_0.975 stderr + systematic: the refits at 2 k, with the velocity estimate at 2 k_v and "
                "on a stricter selection near zero velocity, and the predicted noise bias of b; docs/identify.md)")
+    _print_position_force(result)
     click.echo(f"relative force error {100 * result.relative_force_error:.4g} %, residual rms "
                f"{result.residual_rms:.4g} N, condition {result.condition:.4g}")
     for v in result.validation:
@@ -171,6 +179,22 @@ def _print(result, output, plot_path, window=None) -> None:
     for path in (output, plot_path):
         if path is not None:
             click.echo(f"wrote {display(path)}")
+
+
+def _print_position_force(result) -> None:
+    """The --position-force terms: per harmonic A_n, phi_n with their standard errors and total intervals."""
+    for i, term in enumerate(result.position_force):
+        extra = term.extra
+        click.echo(f"position force {i + 1}: F_p = sum_n A_n sin(n 2 pi x / P + phi_n), P = {term.period:.7g}"
+                   f"{' (searched)' if extra.get('auto') else ''}, covered periods {extra['covered_periods']:.3g}")
+        click.echo(f"  {'n':>3} {'A_n':>12} {'stderr':>10} {'95 % interval of A_n (total)':>30} {'phi_n [rad]':>12} "
+                   f"{'stderr':>10} {'95 % interval of phi_n':>26}")
+        for h in term.harmonics:
+            lo, hi = h.extra["amplitude_interval95"]
+            plo, phi = h.extra["phase_interval95"]
+            click.echo(f"  {h.n:>3} {h.amplitude:>12.6g} {h.extra['amplitude_stderr']:>10.3g} "
+                       f"{f'[{lo:.6g}, {hi:.6g}]':>30} {h.phase:>12.5g} {h.extra['phase_stderr']:>10.3g} "
+                       f"{f'[{plo:.5g}, {phi:.5g}]':>26}")
 
 
 def _timing(timing: dict) -> str:

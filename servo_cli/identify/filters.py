@@ -195,9 +195,12 @@ def interval_means(fn: Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.nda
 
 def model_interval_means(model: FrictionModel, v: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``interval_means(model.regressors, v, x)``, computed in C++ (``_core.friction_interval_means``:
-    the same arithmetic in the same order; tests/identify/test_identify_kernels.py)."""
+    the same arithmetic in the same order; tests/identify/test_identify_kernels.py), except the
+    position-force columns, whose means are in closed form there (``sin(n w xm) sinc(n w dx/2)``,
+    where Gauss-Legendre is within ``(n w dx)^6`` of it)."""
     xs = model.stribeck_velocity if model.kind == "stribeck" else 0.1
-    return _core.friction_interval_means(model.kind, v, x, xs, model.ripple_omega)
+    return _core.friction_interval_means(model.kind, v, x, xs, model.ripple_omega,
+                                         model.position_force_omegas() or None)
 
 
 def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.ndarray], v: np.ndarray,
@@ -228,3 +231,50 @@ def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.nda
             intervals = regular_or_intervals(d, dt)
         out[s0:s1] = f.back(g, np.zeros(s1 - s0), 0.0, intervals)[0]
     return out
+
+
+#: The speed histogram of the used rows: log10 bins.
+SPEED_BINS_PER_DECADE = 1000
+SPEED_DECADES = (-9, 3)
+
+
+class SpeedHistogram:
+    """Travel and speed percentiles of the used rows, streamed."""
+
+    def __init__(self) -> None:
+        self.lo, self.hi = SPEED_DECADES
+        self.counts = np.zeros((self.hi - self.lo) * SPEED_BINS_PER_DECADE + 2, np.int64)
+        self.x_min, self.x_max = math.inf, -math.inf
+
+    def add(self, rows: Rows) -> None:
+        m = rows.used
+        if not m.any():
+            return
+        x = rows.position[m]
+        self.x_min = min(self.x_min, float(np.min(x)))
+        self.x_max = max(self.x_max, float(np.max(x)))
+        s = np.abs(rows.velocity[m])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            idx = np.floor((np.log10(s) - self.lo) * SPEED_BINS_PER_DECADE) + 1
+        idx = np.clip(np.nan_to_num(idx, nan=0.0, neginf=0.0, posinf=len(self.counts) - 1), 0, len(self.counts) - 1)
+        self.counts += np.bincount(idx.astype(np.int64), minlength=len(self.counts))
+
+    @property
+    def travel(self) -> float:
+        return self.x_max - self.x_min if self.x_max >= self.x_min else 0.0
+
+    def percentile(self, q: float) -> float:
+        """``np.percentile``'s (linear) q-th percentile, to a bin (geometric within it)."""
+        n = int(self.counts.sum())
+        if n == 0:
+            return 0.0
+        rank = (n - 1) * q / 100.0
+        c = np.cumsum(self.counts)
+        i = int(np.searchsorted(c, rank, side="right"))
+        i = min(i, len(c) - 1)
+        below = int(c[i - 1]) if i > 0 else 0
+        frac = min(max((rank - below + 0.5) / max(int(self.counts[i]), 1), 0.0), 1.0)
+        if i == 0:
+            return 0.0
+        lower = 10.0 ** (self.lo + (i - 1) / SPEED_BINS_PER_DECADE)
+        return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)

@@ -18,6 +18,7 @@ block sums). ``--plot`` holds every filtered row.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -29,17 +30,22 @@ from servo_cli.common.redact import redact
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
+from servo_cli.identify import position_force as pf_mod
 from servo_cli.identify import uncertainty
+from servo_cli.common.position_force import MAX_TERMS
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
 from servo_cli.identify.uncertainty import REFIT_SAMPLES, STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
 from servo_cli.log.position_noise import stated_resolution
-from servo_cli.identify.filters import MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows, SignalFilters, filter_columns
+from servo_cli.identify.filters import (MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows, SignalFilters, SpeedHistogram,
+                                        filter_columns)
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
 from servo_cli.identify.regression import BlockSums, Fit, evaluate, solve, t_quantile_975
 from servo_cli.log import LogReader, topics
 from servo_cli.replay.pipeline import GAP_THRESHOLD, ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.timing import PROBE_INTERVALS, REGULAR_TOLERANCE, probe_dt
 
+#: Columns of the regression at most (the C++ kernels' limit: block_sums_rows, NonlinearScan).
+MAX_COLUMNS = 64
 #: Default filter constant, in sample times.
 DEFAULT_K_SAMPLES = 10
 #: Default speed below which the friction model is taken as invalid [m/s].
@@ -72,6 +78,8 @@ class IdentifyOptions:
     check_periodicity: bool = True  # without --ripple: warn when the residual is periodic in x
     start: float | None = None  # [s] from the log's start: the window's first time (replay's --start)
     end: float | None = None  # [s] from the log's start: the window's last time (replay's --end)
+    #: --position-force PERIOD[:HARMONICS] / auto[:HARMONICS] (texts or PositionForceSpec), in order
+    position_force: tuple = ()
 
 
 @dataclass
@@ -116,6 +124,8 @@ class IdentifyResult:
     timing: dict = field(default_factory=dict)
     k_choice: KChoice | None = None
     runs: list[str] = field(default_factory=list)
+    #: --position-force: the identified terms (PositionForceTerm, harmonics with their intervals)
+    position_force: list = field(default_factory=list)
 
     def statistical_interval95(self) -> dict[str, tuple[float, float]]:
         """``value +- t stderr``: the random part alone."""
@@ -148,6 +158,8 @@ class IdentifyResult:
         }
         if len(self.runs) > 1:  # --combine: the runs fitted
             out["runs"] = list(self.runs)
+        if self.position_force:
+            out["position_force"] = [t.as_dict() for t in self.position_force]
         return out
 
 
@@ -217,7 +229,7 @@ class _Reader:
 
     def __init__(self, model: FrictionModel, options: IdentifyOptions, keep: bool, required: bool = False,
                  path: str = "log", *, variants: bool = False, choose: bool | None = None,
-                 strict: bool | None = None) -> None:
+                 strict: bool | None = None, stats: bool | None = None) -> None:
         self.model, self.options, self.keep, self.required = model, options, keep, required
         self.path = path
         self.variants = variants
@@ -225,6 +237,8 @@ class _Reader:
         self.choose = variants if choose is None else choose
         #: the stricter selection's weights in the rows (``Rows.used_strict``)
         self.strict = variants if strict is None else strict
+        #: the travel and speed percentiles of the used rows (the position-force checks)
+        self.stats = SpeedHistogram() if (bool(model.position_force) if stats is None else stats) else None
         self.dt_source = "probe"
         self.duration, self.resolution = math.inf, None
         self.filters: SignalFilters | None = None
@@ -398,6 +412,8 @@ class _Reader:
             return
         if len(rows.velocity):
             self.max_speed = max(self.max_speed, float(np.max(np.abs(rows.velocity))))
+        if self.stats is not None:
+            self.stats.add(rows)
         design = self._design(rows)
         self.sums.add_rows(rows.time, self.block, design, rows.uf, rows.used)
         if self.refitting and self.sums_head is not None:  # the refits' part of the log
@@ -471,13 +487,15 @@ def _replay_options(path: str, options: IdentifyOptions) -> _LogInfo:
 
 def _read(path: str, model: FrictionModel, options: IdentifyOptions, keep: bool,
           on_progress: Callable[[float], None] | None = None, required: bool = False,
-          variants: bool = False, also: tuple = (), reader: _Reader | None = None) -> tuple[_Reader, list]:
+          variants: bool = False, also: tuple = (), reader: _Reader | None = None,
+          choose: bool | None = None, stats: bool | None = None) -> tuple[_Reader, list]:
     """Reads a log (and, with ``also``, more runs of the same axis into the same sums) into a
     :class:`_Reader` (``reader``: one of ``model`` to use, e.g. one that consumes the rows,
     :mod:`.nonlinear`); returns it and the replay results (one per log)."""
     info = _replay_options(path, options)
     infos = [_replay_options(os.fspath(other), options) for other in also]
-    reader = reader if reader is not None else _Reader(model, options, keep, required, path=path, variants=variants)
+    reader = reader if reader is not None else _Reader(model, options, keep, required, path=path, variants=variants,
+                                                       choose=choose, stats=stats)
     reader.prepare(info.dt, info.duration + sum(i.duration for i in infos), info.resolution, path)
     results = [replay(path, info.ropts, sink=reader, on_progress=on_progress)]
     reader.finish()
@@ -549,7 +567,7 @@ def _golden(f: Callable[[float], float], lo: float, hi: float, tol: float) -> fl
 def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tuple[float, float]) -> FrictionModel:
     """``xs`` by variable projection: a log-spaced scan, then golden section on log xs."""
     def rss(log_xs: float) -> float:
-        m = FrictionModel("stribeck", math.exp(log_xs), model.ripple_omega)
+        m = dataclasses.replace(model, kind="stribeck", stribeck_velocity=math.exp(log_xs))
         return solve(_sums_from_signals(m, sig, k, dt, block, design=False)[0]).rss
 
     lo, hi = math.log(2 * speeds[0]), math.log(max(speeds[1], 4 * speeds[0]))
@@ -558,7 +576,7 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
     i = int(np.argmin(values))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
     best = _golden(rss, a, b, 1e-4)
-    return FrictionModel("stribeck", math.exp(best), model.ripple_omega)
+    return dataclasses.replace(model, kind="stribeck", stribeck_velocity=math.exp(best))
 
 
 def _warnings(model: FrictionModel, fit: Fit, values: dict, errors: dict, t: float, causes=()) -> list[str]:
@@ -611,6 +629,49 @@ def _check_options(options: IdentifyOptions) -> None:
         raise ServoCliError(f"invalid --k {options.k!r}: must be finite and > 0")
     if options.block_seconds is not None and not (math.isfinite(options.block_seconds) and options.block_seconds > 0):
         raise ServoCliError(f"invalid block length {options.block_seconds!r}: must be finite and > 0")
+    specs = pf_mod.specs_of(options.position_force)  # one-line errors of parse_spec
+    if len(specs) > MAX_TERMS:
+        raise ServoCliError(f"--position-force: at most {MAX_TERMS} terms (got {len(specs)})")
+
+
+def position_force_terms(options: IdentifyOptions) -> tuple[tuple[float, int], ...]:
+    """``(period, harmonics)`` of the ``--position-force`` terms (every ``auto`` already resolved)."""
+    specs = pf_mod.specs_of(options.position_force)
+    if any(s.auto for s in specs):
+        raise ValueError("position_force_terms: resolve the auto periods first (identify does)")
+    return tuple((s.period, s.harmonics) for s in specs)
+
+
+def _resolve_auto(path: str, runs: list[str], options: IdentifyOptions) -> IdentifyOptions:
+    """``--position-force auto``: a pass over the log(s) with the linear base model (``coulomb``
+    for ``stribeck``; no ripple) and the fixed terms, keeping the head; the base period of each
+    auto term searched on the head (:func:`.position_force.resolve_auto`), the travel and speeds
+    from the whole pass. Returns the options with the periods found. The same pass, without
+    the terms, checks the harmonic bound first when the model would have more columns than the
+    kernels take (``MAX_COLUMNS``)."""
+    specs = pf_mod.specs_of(options.position_force)
+    base_kind = "coulomb" if options.friction == "stribeck" else options.friction
+    columns = len(FrictionModel(base_kind).column_names()) + 3 + 2 * sum(s.harmonics for s in specs)
+    if columns > MAX_COLUMNS:
+        rd, _ = _read(path, FrictionModel(base_kind), options, keep=False, also=tuple(runs[1:]), choose=True,
+                      stats=True)
+        _check_log(" + ".join(runs) if len(runs) > 1 else path, rd, options)
+        st = rd.stats
+        pf_mod.check_terms(specs, tuple((s.period if not s.auto else st.travel, s.harmonics) for s in specs),
+                           st.travel, st.percentile(50), rd.dt, rd.k)  # raises the harmonic bound's error
+        raise ServoCliError(f"--position-force: {sum(s.harmonics for s in specs)} harmonics in all make "
+                            f"{columns} columns with the rest of the model; at most {MAX_COLUMNS}")
+    if not any(s.auto for s in specs):
+        return options
+    fixed = tuple((s.period, s.harmonics) for s in specs if not s.auto)
+    base = FrictionModel(base_kind, position_force=fixed)
+    rd, _ = _read(path, base, options, keep=True, also=tuple(runs[1:]), choose=True, stats=True)
+    _check_log(" + ".join(runs) if len(runs) > 1 else path, rd, options)
+    sig = _Signals.concat(rd.rows).head(KEEP_LIMIT)
+    st = rd.stats
+    found = pf_mod.resolve_auto(specs, base, sig, rd.k, rd.dt, rd.block, _sums_from_signals, st.travel,
+                                st.percentile(50), st.percentile(99))
+    return dataclasses.replace(options, position_force=found, k=rd.k if options.k is None else options.k)
 
 
 def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate: tuple = (),
@@ -628,6 +689,11 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     path = os.fspath(path_or_reader.path if isinstance(path_or_reader, LogReader) else path_or_reader)
     runs = [path] + [os.fspath(c) for c in combine]
     nonlinear = options.friction == "stribeck" or options.ripple
+    requested_k = options.k
+    specs = pf_mod.specs_of(options.position_force)  # as requested (auto marked)
+    searched = _resolve_auto(path, runs, options)
+    auto_k = searched.k if requested_k is None and searched is not options else None
+    options = dataclasses.replace(searched, k=requested_k)  # k chosen again (and reported) by the fit's pass
     if nonlinear:  # in passes over the log, flat in memory (servo_cli/identify/nonlinear.py)
         from servo_cli.identify import nonlinear as nonlinear_mod
 
@@ -636,15 +702,22 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
                                 "(stribeck, --ripple) take one log")
         rd, replays, model, fit, cov, nl_var, info = nonlinear_mod.fit(path, options, on_progress)
         fit_warnings = info["warnings"]
+        stats = info["stats"]
     else:
         fit_warnings = []
-        model = FrictionModel(options.friction)
+        model = FrictionModel(options.friction, position_force=position_force_terms(options))
         rd, replays = _read(path, model, options, keep=True, on_progress=on_progress, required=options.keep_signals,
                             variants=True, also=tuple(runs[1:]))
         _check_log(" + ".join(runs) if len(runs) > 1 else path, rd, options)
         fit = solve(rd.sums)
         cov, nl_var = fit.cov, {}
+        stats = rd.stats
     k, dt, block = rd.k, rd.dt, rd.block
+    if auto_k is not None and abs(auto_k / k - 1) > 1e-9:  # cannot happen: the same head, the same choice
+        fit_warnings.append(f"--position-force auto: the period was searched at k = {auto_k:g} s, the fit is at "
+                            f"k = {k:g} s")
+    pf_warnings = (pf_mod.check_terms(specs, model.position_force, stats.travel, stats.percentile(50), dt, k)
+                   if model.position_force else [])
     sig = _Signals.concat(rd.rows) if rd.rows else None
     rd.rows = []  # held once, in sig
     values, errors = named_parameters(model, fit.theta, cov, nl_var)
@@ -657,7 +730,7 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
               if head is not None and diagnosis_mod.is_poor(values, errors, t, fit.relative_error) else [])
     warnings = _warnings(model, fit, values, errors, t, causes) + fit_warnings
     warnings += rd.k_choice.warnings if rd.k_choice is not None else []
-    warnings += refit_warnings
+    warnings += refit_warnings + pf_warnings
     if not options.ripple and options.check_periodicity and head is not None:
         warnings += [w for w in (ripple_mod.periodicity_warning(model, head, k, dt, block, fit,
                                                                 _sums_from_signals),) if w]
@@ -665,15 +738,18 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     for run, replayed in zip(runs, replays):
         excluded += [{**e, "log": run} if len(runs) > 1 else e for e in _excluded(replayed)]
     warnings += _bad_sample_warning(excluded)
+    interval95 = {n: unc.interval(n, v) for n, v in values.items()}
+    terms = (pf_mod.terms_of(specs, model, values, errors, interval95, stats.travel) if model.position_force
+             else [])
     result = IdentifyResult(
         source=redact(path), friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
-        interval95={n: unc.interval(n, v) for n, v in values.items()},
+        interval95=interval95,
         relative_force_error=fit.relative_error, residual_rms=fit.residual_rms, condition=fit.condition,
         samples=rd.samples, samples_used=fit.samples, blocks=fit.blocks, k=k, dt=dt, min_speed=options.min_speed,
         warnings=warnings, diagnosis=[c.as_dict() for c in causes], excluded=excluded, model=model,
         theta=fit.theta,
         signals=_plot_signals(model, sig, k, dt, block, fit.theta) if options.keep_signals and sig is not None else None,
-        uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs,
+        uncertainty=unc, timing=rd.timing(), k_choice=rd.k_choice, runs=runs, position_force=terms,
     )
     for other in validate:
         result.validation.append(cross_validate(other, result, options))
@@ -776,10 +852,13 @@ def cross_validate(path: str, result: IdentifyResult, options: IdentifyOptions) 
 
 
 def parameters_error(path: str, friction: str, parameters: dict[str, float], options: IdentifyOptions,
-                     k: float | None = None) -> Validation:
-    """Figures of named parameters (e.g. published ones) on a log, computed as for a fit."""
+                     k: float | None = None, position_force: tuple = ()) -> Validation:
+    """Figures of named parameters (e.g. published ones) on a log, computed as for a fit;
+    ``position_force``: (period, harmonics) of the terms whose ``position_force_<i>_<n>_amplitude``
+    and ``_phase`` the parameters hold."""
     model = FrictionModel(friction, parameters.get("stribeck_velocity"),
-                          parameters.get("ripple_omega") if "ripple_amplitude" in parameters else None)
+                          parameters.get("ripple_omega") if "ripple_amplitude" in parameters else None,
+                          tuple(position_force))
     return force_error(path, model, theta_from_parameters(model, parameters), options, k=k)
 
 

@@ -80,4 +80,5 @@ def model_text(result) -> str:
               f"(friction model {result.friction}{' + ripple' if result.ripple else ''}). [{PLANT_TABLE}]: "
               f"servo-cli simulate's parameter names\n(simulate --config, replay --model, import --model read "
               f"it); [{INFO_TABLE}]: the rest, and how it was fitted\n(simulate ignores it). See docs/identify.md.")
-    return model_toml(plant, identification_table(result), _COMMENTS, header)
+    return model_toml(plant, identification_table(result), _COMMENTS, header,
+                      position_force=tuple(getattr(result, "position_force", ()) or ()))

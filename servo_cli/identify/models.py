@@ -18,7 +18,13 @@ Models (``F_model``):
 - ``stribeck``: ``[fc + (fs - fc) exp(-(v/xs)^2)] sign(v) + offset`` (the paper's (26)
   without its viscous ``B v``, which is lumped into ``a``); nonlinear in ``xs``;
 - ripple (any model, ``--ripple``): ``+ A_r sin(omega x + phi)``, linear in
-  ``(A_r cos phi, A_r sin phi)`` for a fixed ``omega``.
+  ``(A_r cos phi, A_r sin phi)`` for a fixed ``omega``;
+- position force (any model, ``--position-force PERIOD[:HARMONICS]``, repeatable; issue 22):
+  per term ``i`` of period ``P_i`` with ``H_i`` harmonics, ``+ sum_n A_n sin(n w_i x + phi_n)``,
+  ``w_i = 2 pi / P_i``: linear in ``(A_n cos phi_n, A_n sin phi_n)``, the columns
+  ``sin(n w_i x)``, ``cos(n w_i x)`` (named ``position_force_<i>_<n>_cos`` / ``_sin`` after
+  their coefficients, as the ripple's), after all the others. The ripple is the one-harmonic
+  term whose frequency is searched.
 """
 from __future__ import annotations
 
@@ -42,15 +48,31 @@ class FrictionModel:
         ``xs`` [m/s] (``stribeck`` only).
     ripple_omega : float or None
         Spatial frequency of the ripple [rad/m]; ``None``: no ripple columns.
+    position_force : tuple of (period, harmonics)
+        The position-force terms (period [m or rad] > 0, harmonics >= 1), in order.
     """
 
     kind: str
     stribeck_velocity: float | None = None
     ripple_omega: float | None = None
+    position_force: tuple[tuple[float, int], ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in FRICTION_MODELS:
             raise ValueError(f"unknown friction model {self.kind!r}: choose {', '.join(FRICTION_MODELS)}")
+        terms = tuple((float(p), int(h)) for p, h in self.position_force)
+        for period, harmonics in terms:
+            if not (math.isfinite(period) and period > 0) or harmonics < 1:
+                raise ValueError(f"invalid position-force term ({period!r}, {harmonics!r})")
+        object.__setattr__(self, "position_force", terms)
+
+    def position_force_omegas(self) -> list[tuple[float, int]]:
+        """``(2 pi / period, harmonics)`` of each term (the C++ kernel's arguments)."""
+        return [(2 * math.pi / period, harmonics) for period, harmonics in self.position_force]
+
+    def position_force_names(self) -> list[str]:
+        return [f"position_force_{i + 1}_{n}_{part}" for i, (_, harmonics) in enumerate(self.position_force)
+                for n in range(1, harmonics + 1) for part in ("cos", "sin")]
 
     @property
     def has_velocity_column(self) -> bool:
@@ -72,7 +94,7 @@ class FrictionModel:
             names = ["friction_coulomb", "stribeck_excess", "offset"]
         if self.ripple_omega is not None:
             names += ["ripple_cos", "ripple_sin"]
-        return names
+        return names + self.position_force_names()
 
     def regressors(self, velocity: np.ndarray, position: np.ndarray) -> np.ndarray:
         """The unfiltered friction columns ``g_j(v, x)``, shape (N, m) (``sign(0) = 0``)."""
@@ -90,6 +112,10 @@ class FrictionModel:
         if self.ripple_omega is not None:
             phase = self.ripple_omega * np.asarray(position, dtype=np.float64)
             cols += [np.sin(phase), np.cos(phase)]
+        x = np.asarray(position, dtype=np.float64)
+        for omega, harmonics in self.position_force_omegas():
+            for n in range(1, harmonics + 1):
+                cols += [np.sin(n * omega * x), np.cos(n * omega * x)]
         return np.column_stack(cols)
 
 
@@ -148,7 +174,28 @@ def named_parameters(model: FrictionModel, theta: np.ndarray, cov: np.ndarray,
         values["ripple_phase"] = float(math.atan2(s, c))
         values["ripple_omega"] = float(model.ripple_omega)
         errors["ripple_omega"] = math.sqrt((nonlinear_var or {}).get("ripple_omega", math.nan))
+    for i, (_, harmonics) in enumerate(model.position_force):
+        for n in range(1, harmonics + 1):
+            key = f"position_force_{i + 1}_{n}"
+            j = [idx[f"{key}_cos"], idx[f"{key}_sin"]]
+            amp, phase, amp_se, phase_se = amplitude_phase(theta[j], cov[np.ix_(j, j)])
+            values[f"{key}_amplitude"], errors[f"{key}_amplitude"] = amp, amp_se
+            values[f"{key}_phase"], errors[f"{key}_phase"] = phase, phase_se
     return values, errors
+
+
+def amplitude_phase(cs: np.ndarray, cov: np.ndarray) -> tuple[float, float, float, float]:
+    """``(A, phi)`` of ``A sin(t + phi) = c sin t + s cos t`` (``c = A cos phi``, ``s = A sin phi``),
+    and their standard errors by the delta method from the 2 x 2 covariance of ``(c, s)``:
+    ``dA = (c, s)/A``, ``dphi = (-s, c)/A^2`` (NaN at ``A = 0``)."""
+    c, s = float(cs[0]), float(cs[1])
+    amp = math.hypot(c, s)
+    if amp > 0:
+        ga = np.array([c, s]) / amp
+        gp = np.array([-s, c]) / amp**2
+        return (amp, math.atan2(s, c), float(math.sqrt(max(ga @ cov @ ga, 0.0))),
+                float(math.sqrt(max(gp @ cov @ gp, 0.0))))
+    return amp, 0.0, math.nan, math.nan
 
 
 def friction_curve(kind: str, parameters: dict[str, float], velocity: np.ndarray) -> np.ndarray:
@@ -180,6 +227,10 @@ def theta_from_parameters(model: FrictionModel, parameters: dict[str, float]) ->
             out.append(p["ripple_amplitude"] * math.cos(p["ripple_phase"]))
         elif name == "ripple_sin":
             out.append(p["ripple_amplitude"] * math.sin(p["ripple_phase"]))
+        elif name.startswith("position_force_") and name.endswith(("_cos", "_sin")):
+            key = name[:-4]
+            trig = math.cos if name.endswith("_cos") else math.sin
+            out.append(p[f"{key}_amplitude"] * trig(p[f"{key}_phase"]))
         else:
             out.append(p[name])
     return np.array(out, dtype=np.float64)

@@ -52,9 +52,10 @@ import numpy as np
 from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
 from servo_cli.identify import ripple as ripple_mod
-from servo_cli.identify.filters import VELOCITY_K_SAMPLES, WARMUP_K, Rows, SignalFilters
+from servo_cli.identify.filters import SPEED_BINS_PER_DECADE, VELOCITY_K_SAMPLES, WARMUP_K, Rows, SignalFilters
+from servo_cli.identify.filters import SpeedHistogram as _SpeedHistogram
 from servo_cli.identify.identify import (KEEP_LIMIT, IdentifyOptions, _check_log, _fit_stribeck, _read, _Reader,
-                                         _Signals, _sums_from_signals)
+                                         _Signals, _sums_from_signals, position_force_terms)
 from servo_cli.identify.models import FrictionModel
 from servo_cli.identify.regression import BlockSums, Fit, _estimate, condition_number
 
@@ -72,51 +73,6 @@ NEWTON_TOLERANCE = 1.0
 GN_TOLERANCE = 0.01
 #: Passes of step 3 at most (the second only when the first's step is not negligible).
 MAX_FINAL_PASSES = 2
-#: The speed histogram (pass 1): log10 bins.
-SPEED_BINS_PER_DECADE = 1000
-SPEED_DECADES = (-9, 3)
-
-
-class _SpeedHistogram:
-    """Travel and speed percentiles of the used rows, streamed."""
-
-    def __init__(self) -> None:
-        self.lo, self.hi = SPEED_DECADES
-        self.counts = np.zeros((self.hi - self.lo) * SPEED_BINS_PER_DECADE + 2, np.int64)
-        self.x_min, self.x_max = math.inf, -math.inf
-
-    def add(self, rows: Rows) -> None:
-        m = rows.used
-        if not m.any():
-            return
-        x = rows.position[m]
-        self.x_min = min(self.x_min, float(np.min(x)))
-        self.x_max = max(self.x_max, float(np.max(x)))
-        s = np.abs(rows.velocity[m])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            idx = np.floor((np.log10(s) - self.lo) * SPEED_BINS_PER_DECADE) + 1
-        idx = np.clip(np.nan_to_num(idx, nan=0.0, neginf=0.0, posinf=len(self.counts) - 1), 0, len(self.counts) - 1)
-        self.counts += np.bincount(idx.astype(np.int64), minlength=len(self.counts))
-
-    @property
-    def travel(self) -> float:
-        return self.x_max - self.x_min if self.x_max >= self.x_min else 0.0
-
-    def percentile(self, q: float) -> float:
-        """``np.percentile``'s (linear) q-th percentile, to a bin (geometric within it)."""
-        n = int(self.counts.sum())
-        if n == 0:
-            return 0.0
-        rank = (n - 1) * q / 100.0
-        c = np.cumsum(self.counts)
-        i = int(np.searchsorted(c, rank, side="right"))
-        i = min(i, len(c) - 1)
-        below = int(c[i - 1]) if i > 0 else 0
-        frac = min(max((rank - below + 0.5) / max(int(self.counts[i]), 1), 0.0), 1.0)
-        if i == 0:
-            return 0.0
-        lower = 10.0 ** (self.lo + (i - 1) / SPEED_BINS_PER_DECADE)
-        return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)
 
 
 class _PassReader(_Reader):
@@ -141,10 +97,11 @@ def _head_search(base: FrictionModel, sig: _Signals, k, dt, block, speeds, grid,
     then ``xs`` again with the ripple in."""
     model = base
     if stribeck:
-        model = _fit_stribeck(FrictionModel("stribeck", 0.1), sig, k, dt, block, speeds)
+        model = _fit_stribeck(dataclasses.replace(base, kind="stribeck", stribeck_velocity=0.1), sig, k, dt, block,
+                              speeds)
     if ripple:
         scan = ripple_mod._Scan(model, sig, k, dt, block, _sums_from_signals)
-        model = FrictionModel(model.kind, model.stribeck_velocity, ripple_mod._search(scan, grid))
+        model = dataclasses.replace(model, ripple_omega=ripple_mod._search(scan, grid))
         del scan
         if stribeck:
             model = _fit_stribeck(model, sig, k, dt, block, speeds)
@@ -243,7 +200,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     variances of the nonlinear parameters (the Jacobian sandwich), and ``info`` (passes, the
     head's estimate, the grids, the last step, ``warnings``)."""
     start_kind = "coulomb" if options.friction == "stribeck" else options.friction
-    base = FrictionModel(start_kind)
+    base = FrictionModel(start_kind, position_force=position_force_terms(options))
     stribeck, ripple = options.friction == "stribeck", options.ripple
     total = 4.0
 
@@ -288,6 +245,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     rd.raw_head = []
     info["head"] = {"stribeck_velocity": model.stribeck_velocity, "ripple_omega": model.ripple_omega}
     info["grid_statistics"] = {"travel": travel, "v50": v50, "v99": v99}
+    info["stats"] = stats
 
     # Pass 2: the local grids on the whole log.
     xs_grid = (np.exp(math.log(model.stribeck_velocity) + np.linspace(-LOCAL_WIDTH, LOCAL_WIDTH, LOCAL_XS) * xs_step)
@@ -317,7 +275,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
     j = int(np.argmin(rss[ic, :]))
     xs2 = math.exp(_parabola(np.log(xs_grid), rss[:, jc], i)) if stribeck else None
     om2 = _parabola(om_grid, rss[ic, :], j) if ripple else None
-    model = FrictionModel(options.friction, xs2, om2)
+    model = FrictionModel(options.friction, xs2, om2, base.position_force)
     edge = [name for name, on, at, size in (("stribeck_velocity", stribeck, i, len(xs_grid)),
                                             ("ripple_omega", ripple, j, len(om_grid))) if on and at in (0, size - 1)]
     info["grid"] = {"stribeck_velocity": [float(xs_grid[0]), float(xs_grid[-1])] if stribeck else None,
@@ -345,7 +303,7 @@ def fit(path: str, options: IdentifyOptions, on_progress: Callable[[float], None
             om = model.ripple_omega
             om_new = min(max(om + step["ripple_omega"], om - LOCAL_WIDTH * om_step), om + LOCAL_WIDTH * om_step)
             limited |= om_new != om + step["ripple_omega"]
-        model = FrictionModel(model.kind, xs_new, om_new)
+        model = dataclasses.replace(model, stribeck_velocity=xs_new, ripple_omega=om_new)
         tol = NEWTON_TOLERANCE if newton else GN_TOLERANCE
         converged = not limited and all(abs(step[n]) <= tol * math.sqrt(nl_var[n]) for n in step if nl_var[n] > 0)
         if converged:

@@ -41,6 +41,7 @@ false-alarm rate ``FALSE_ALARM`` (1 %) on residuals without ripple:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -99,7 +100,7 @@ class _Scan:
 
     def __init__(self, model: FrictionModel, sig, k, dt, block, sums_fn) -> None:
         self.sig, self.k, self.dt = sig, k, dt
-        base = FrictionModel(model.kind, model.stribeck_velocity, None)
+        base = dataclasses.replace(model, ripple_omega=None)  # the position-force columns kept
         _, X = sums_fn(base, sig, k, dt, block)
         m = sig.used
         self.X0 = X[m]

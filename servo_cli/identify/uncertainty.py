@@ -88,7 +88,7 @@ def combine(values: dict[str, float], stderr: dict[str, float], t: float, refits
         if refit is None:
             continue
         scale = SELECTION_FACTOR if source == "selection" else 1.0
-        sources[source] = {n: scale * abs(refit[n] - v) for n, v in values.items() if n in refit}
+        sources[source] = {n: scale * abs(_difference(n, refit[n], v)) for n, v in values.items() if n in refit}
     if noise_bias is not None and math.isfinite(noise_bias) and "b" in values:
         sources["noise"] = {"b": abs(noise_bias * values["b"])}
     systematic = {}
@@ -96,6 +96,14 @@ def combine(values: dict[str, float], stderr: dict[str, float], t: float, refits
         parts = [src[n] for src in sources.values() if n in src and math.isfinite(src[n])]
         systematic[n] = sum(parts)
     return Uncertainty(statistical, systematic, sources, notes)
+
+
+def _difference(name: str, refit: float, value: float) -> float:
+    """``refit - value``; for a phase (a name ending in ``phase``) wrapped to ``[-pi, pi)``."""
+    d = refit - value
+    if name.endswith("phase") and math.isfinite(d):
+        d = (d + math.pi) % (2 * math.pi) - math.pi
+    return d
 
 
 def disagreement_warning(source: str, values: dict[str, float], stderr: dict[str, float],
@@ -107,7 +115,7 @@ def disagreement_warning(source: str, values: dict[str, float], stderr: dict[str
         if n not in refit:
             continue
         reach = t * (stderr.get(n, math.nan) + refit_stderr.get(n, math.nan))
-        if math.isfinite(reach) and abs(refit[n] - v) > reach:
+        if math.isfinite(reach) and abs(_difference(n, refit[n], v)) > reach:
             names.append(f"{n} {v:.5g} vs {refit[n]:.5g}")
     if not names:
         return None

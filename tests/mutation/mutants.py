@@ -721,7 +721,7 @@ MUTANTS += [
     m("nl-parabola-sign", P, "off = min(max(0.5 * (f0 - f2) / den, -0.5), 0.5)",
       "off = min(max(-0.5 * (f0 - f2) / den, -0.5), 0.5)", "grid refinement: the parabola's minimum mirrored",
       pytest=PY_NL),
-    m("nl-percentile-bin", P, "return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)",
+    m("nl-percentile-bin", "servo_cli/identify/filters.py", "return lower * 10.0 ** (frac / SPEED_BINS_PER_DECADE)",
       "return lower * 10.0 ** ((frac + 1) / SPEED_BINS_PER_DECADE)", "speed percentiles one bin high", pytest=PY_NL),
     m("nl-meat-point", P, "cov_full = factor * (Ainv @ (Wf.T @ sums.meat(Wf @ z_gn) @ Wf) @ Ainv)",
       "cov_full = factor * (Ainv @ (Wf.T @ sums.meat(Wf @ z0) @ Wf) @ Ainv)",

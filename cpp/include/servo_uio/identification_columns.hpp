@@ -7,7 +7,8 @@
 /// - `interval_means`: means of the friction (and ripple) columns g(v, x) over the intervals
 ///   between samples, v and x linear in between, an interval split where v changes sign, each
 ///   part integrated by 3-point Gauss-Legendre (the arithmetic of servo_cli.identify.filters.
-///   interval_means, in the same order).
+///   interval_means, in the same order); the position-force columns sin/cos(n omega x) in
+///   closed form.
 /// - `block_sums`: X^T X, X^T y, y^T y and the count of consecutive rows with the same block id.
 /// - `ripple_scan`: for omega_j = omega0 + j step, the sums X0^T R, R^T R, R^T y of the ripple
 ///   columns R = H[interval means of (sin, cos)(omega x)], x linear between samples, H the
@@ -32,20 +33,38 @@
 
 namespace servo_uio {
 
-/// The columns of a friction model (servo_cli.identify.models.FrictionModel.regressors).
+/// The columns of a friction model (servo_cli.identify.models.FrictionModel.regressors): the
+/// velocity-dependent friction columns, the ripple's (sin, cos)(omega x), then, per position-force
+/// term t (base spatial frequency omega_t = 2 pi / period_t, harmonics_t harmonics), the columns
+/// sin(n omega_t x), cos(n omega_t x) for n = 1 .. harmonics_t (issue 22, --position-force).
 struct FrictionColumns {
   enum class Kind { coulomb, asymmetric, stribeck };
+  static constexpr int kMaxTerms = 8;
+  static constexpr int kMaxHarmonics = 64;
   Kind kind{Kind::coulomb};
   double stribeck_velocity{0.1};  ///< xs [m/s] (stribeck)
   bool ripple{false};
   double ripple_omega{0.0};  ///< [rad/m] (ripple)
+  int terms{0};  ///< position-force terms (<= kMaxTerms)
+  double term_omega[kMaxTerms]{};  ///< base spatial frequency of each term [rad/m]
+  int term_harmonics[kMaxTerms]{};  ///< harmonics of each term (1 .. kMaxHarmonics)
 
-  int count() const noexcept {
+  /// The columns evaluated pointwise (velocity and ripple; <= 6).
+  int point_count() const noexcept {
     const int base = kind == Kind::coulomb ? 2 : kind == Kind::asymmetric ? 4 : 3;
     return base + (ripple ? 2 : 0);
   }
 
-  /// g(v, x) at one point into out[0 .. count()).
+  /// The position-force columns (2 per harmonic).
+  int position_count() const noexcept {
+    int n = 0;
+    for (int t = 0; t < terms; ++t) n += 2 * term_harmonics[t];
+    return n;
+  }
+
+  int count() const noexcept { return point_count() + position_count(); }
+
+  /// g(v, x) of the pointwise columns at one point into out[0 .. point_count()).
   void evaluate(double v, double x, double* out) const noexcept {
     const double s = v > 0 ? 1.0 : v < 0 ? -1.0 : (v == 0 ? 0.0 : v);  // np.sign: NaN stays NaN
     int i = 0;
@@ -77,13 +96,34 @@ struct FrictionColumns {
       out[i++] = std::cos(phase);
     }
   }
+
+  /// The position-force columns' means over an interval with x linear from x0 to x1, in closed
+  /// form: the mean of sin(a x) is sin(a xm) sinc(a h) and of cos(a x) is cos(a xm) sinc(a h),
+  /// xm = (x0 + x1)/2, h = (x1 - x0)/2, sinc(z) = sin(z)/z (its Taylor series for |z| < 1e-4,
+  /// exact to rounding). Into out[0 .. position_count()): per term, per harmonic (sin, cos).
+  void position_means(double x0, double x1, double* out) const noexcept {
+    const double xm = 0.5 * (x0 + x1), h = 0.5 * (x1 - x0);
+    int i = 0;
+    for (int t = 0; t < terms; ++t) {
+      for (int n = 1; n <= term_harmonics[t]; ++n) {
+        const double a = static_cast<double>(n) * term_omega[t];
+        const double z = a * h;
+        const double sinc = std::fabs(z) < 1e-4 ? 1.0 - z * z / 6.0 : std::sin(z) / z;
+        const double phase = a * xm;
+        out[i++] = std::sin(phase) * sinc;
+        out[i++] = std::cos(phase) * sinc;
+      }
+    }
+  }
 };
 
 /// Means of `cols` over the n intervals between the n + 1 samples v[0..n], x[0..n]; out is
-/// row-major (n, cols.count()).
+/// row-major (n, cols.count()): the pointwise columns by Gauss-Legendre (split at a sign change
+/// of v), the position-force columns in closed form (FrictionColumns::position_means).
 inline void interval_means(const FrictionColumns& cols, const double* v, const double* x, std::size_t n,
                            double* out) noexcept {
   const int m = cols.count();
+  const int mp = cols.point_count();
   const double root = std::sqrt(0.6);
   const double c[3] = {(-root + 1.0) / 2.0, (0.0 + 1.0) / 2.0, (root + 1.0) / 2.0};
   const double w[3] = {5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0};
@@ -101,11 +141,13 @@ inline void interval_means(const FrictionColumns& cols, const double* v, const d
         const double s = lo + width * c[j];
         cols.evaluate(v0 + dv * s, x0 + dx * s, g[j]);
       }
-      for (int k = 0; k < m; ++k) {
+      for (int k = 0; k < mp; ++k) {
         const double value = width * (w[0] * g[0][k] + w[1] * g[1][k] + w[2] * g[2][k]) / 2.0;
         row[k] = part == 0 ? value : row[k] + value;
       }
     }
+    // the position columns: functions of x alone, x linear over the whole interval (no split)
+    if (m > mp) cols.position_means(x0, x1, row + mp);
   }
 }
 
@@ -168,7 +210,7 @@ inline std::size_t block_sums_rows(const double* time, double block, const Strid
                                    std::vector<std::int64_t>& count, std::vector<std::int64_t>& ids) {
   std::size_t runs = 0;
   const std::size_t pp = static_cast<std::size_t>(p) * static_cast<std::size_t>(p);
-  double xr[16];
+  double xr[64];
   double* a = nullptr;
   double* b = nullptr;
   std::int64_t open = 0;

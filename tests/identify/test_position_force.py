@@ -1,0 +1,261 @@
+"""``identify --position-force`` (issue 22) on logs simulated independently of the project's
+simulator: a rigid rotary axis integrated by scipy's ``solve_ivp``,
+
+    b q'' = a q' + u - Fc tanh(q'/eps) - F_p(q),   F_p(q) = sum_terms sum_n A_n sin(n 2 pi q / P + phi_n)
+
+(b = 0.05 kg m^2, a = -0.02 N m s/rad, Fc = 0.05 N m; gravity A = 0.8 N m at period 2 pi and three
+cogging harmonics at period 2 pi / 8), under a continuous PD loop on a reference that turns the
+axis through several gravity periods. The logged voltage is the mean of the applied torque over
+each sample interval (an extra state integrates it), so the log's held voltage is what the plant
+received to second order. Written to MCAP with ``servo_cli.log.LogWriter`` (a minimal /drive log).
+
+Checked: every map coefficient (A_n cos phi_n, A_n sin phi_n) within 5 % of the harmonic's
+amplitude, b, a and Coulomb right, the intervals covering the truth, the covered-period warning,
+bad input through the CLI (one line, exit 1, nothing written), --combine, auto finding the
+period, the JSON shape and the model file, the delta method against finite differences.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from servo_cli.cli.app import main
+from servo_cli.common.model_file import read_model
+from servo_cli.identify.identify import IdentifyOptions, identify
+from servo_cli.identify.models import amplitude_phase
+from servo_cli.log import LogWriter, topics
+
+B, A, FC = 0.05, -0.02, 0.05
+EPS = 1e-4  # rad/s: the smoothing of sign(v)
+GRAVITY = (2 * math.pi, ((1, 0.8, 0.3),))  # period, (n, amplitude, phase)
+COGGING = (2 * math.pi / 8, ((1, 0.06, 0.7), (2, 0.04, -1.2), (3, 0.03, 2.4)))
+DT = 1e-3
+
+
+def position_force(q, terms):
+    out = np.zeros_like(np.asarray(q, dtype=float))
+    for period, harmonics in terms:
+        for n, amp, phase in harmonics:
+            out = out + amp * np.sin(n * 2 * math.pi * q / period + phase)
+    return out
+
+
+def simulate(terms, duration=20.0, amplitude=8.0, freq=0.15, seed=0, q0=0.0):
+    """(t, q, u) sampled at DT: PD loop (kp 20, kd 1) on amplitude sin(2 pi freq t) plus two
+    small fast sines; u logged as its mean over each interval [t_n, t_{n+1})."""
+    rng = np.random.default_rng(seed)
+    f2, f3 = 2.3 + 0.2 * rng.random(), 3.7 + 0.3 * rng.random()
+    p2, p3 = rng.uniform(0, 2 * math.pi, 2)
+
+    def ref(t):
+        r = q0 + amplitude * np.sin(2 * math.pi * freq * t) + 0.2 * np.sin(2 * math.pi * f2 * t + p2) \
+            + 0.05 * np.sin(2 * math.pi * f3 * t + p3)
+        dr = amplitude * 2 * math.pi * freq * np.cos(2 * math.pi * freq * t) \
+            + 0.2 * 2 * math.pi * f2 * np.cos(2 * math.pi * f2 * t + p2) \
+            + 0.05 * 2 * math.pi * f3 * np.cos(2 * math.pi * f3 * t + p3)
+        return r, dr
+
+    def control(t, q, v):
+        r, dr = ref(t)
+        return 20.0 * (r - q) + 1.0 * (dr - v)
+
+    def rhs(t, y):
+        q, v, _ = y
+        u = control(t, q, v)
+        acc = (A * v + u - FC * np.tanh(v / EPS) - position_force(q, terms)) / B
+        return [v, acc, u]
+
+    n = int(round(duration / DT)) + 1
+    t = np.arange(n) * DT
+    sol = solve_ivp(rhs, (0.0, t[-1] + DT), [q0, 0.0, 0.0], t_eval=np.r_[t, t[-1] + DT], rtol=1e-9, atol=1e-11,
+                    max_step=DT)
+    assert sol.success
+    q, U = sol.y[0], sol.y[2]
+    u = np.diff(U) / DT  # the mean over [t_n, t_{n+1}): applied from t_n on (the log's convention)
+    return t, q[:-1], u
+
+
+def write_log(path, t, x, u):
+    times = 1_000_000_000 + np.rint(t * 1e9).astype(np.int64)
+    with LogWriter(str(path)) as log:
+        drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
+        log.add_metadata(topics.METADATA_NAME, {"position_topic": f"{topics.DRIVE_TOPIC}:position",
+                                                "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage",
+                                                "sample_time": str(DT)})
+        log.write(times, {drive: {"encoder_counts": np.zeros(len(t), np.int64), "position": x, "voltage": u}})
+
+
+def invoke(*args):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
+
+
+OPTS = dict(min_speed=0.02)
+
+
+@pytest.fixture(scope="module")
+def rotary(tmp_path_factory):
+    """A rotary axis with gravity and cogging, 20 s turning through 2.5 gravity periods."""
+    d = tmp_path_factory.mktemp("pf")
+    path = d / "rotary.mcap"
+    write_log(path, *simulate((GRAVITY, COGGING)))
+    return path
+
+
+@pytest.fixture(scope="module")
+def rotary_fit(rotary):
+    return identify(rotary, IdentifyOptions(**OPTS, position_force=("6.283185307179586:1", "0.7853981633974483:3")))
+
+
+def _check_term(term, truth, tol=0.05):
+    period, harmonics = truth
+    assert term.period == pytest.approx(period, rel=1e-6)
+    got = {h.n: h for h in term.harmonics}
+    for n, amp, phase in harmonics:
+        h = got[n]
+        c, s = h.amplitude * math.cos(h.phase), h.amplitude * math.sin(h.phase)
+        err = math.hypot(c - amp * math.cos(phase), s - amp * math.sin(phase))
+        assert err <= tol * amp, (n, h.amplitude, h.phase, amp, phase)
+        assert abs(h.amplitude / amp - 1) <= tol
+        lo, hi = h.extra["amplitude_interval95"]
+        assert lo <= amp <= hi, (n, lo, hi, amp)
+        plo, phi = h.extra["phase_interval95"]
+        assert plo <= phase <= phi, (n, plo, phi, phase)
+
+
+def test_gravity_and_cogging_recovered(rotary_fit):
+    r = rotary_fit
+    p = r.parameters
+    assert p["b"] == pytest.approx(B, rel=0.03)
+    assert p["a"] == pytest.approx(A, rel=0.1)
+    assert p["friction_coulomb"] == pytest.approx(FC, rel=0.05)
+    assert abs(p["offset"]) < 0.01
+    for name, truth in (("b", B), ("a", A), ("friction_coulomb", FC)):
+        lo, hi = r.interval95[name]
+        assert lo <= truth <= hi, (name, lo, hi)
+    assert len(r.position_force) == 2
+    _check_term(r.position_force[0], GRAVITY)
+    _check_term(r.position_force[1], COGGING)
+    assert r.position_force[0].extra["covered_periods"] > 2
+    assert not any("less than one period" in w for w in r.warnings)
+    assert r.relative_force_error < 0.02
+
+
+def test_without_the_position_force_the_fit_is_poor_and_says_so(rotary):
+    r = identify(rotary, IdentifyOptions(**OPTS))
+    assert r.relative_force_error > 0.2
+    assert any("--position-force" in w for w in r.warnings)
+
+
+def test_json_shape_and_model_file(rotary, tmp_path):
+    model = tmp_path / "m.toml"
+    code, out, err = invoke("identify", rotary, "--min-speed", 0.02, "--position-force", "6.283185307179586:1",
+                            "--position-force", "0.7853981633974483:3", "--json", "-o", model)
+    assert code == 0, err
+    d = json.loads(out)
+    pf = d["position_force"]
+    assert [len(t["harmonics"]) for t in pf] == [1, 3]
+    for t in pf:
+        assert set(t) >= {"period", "covered_periods", "harmonics"}
+        for n, h in enumerate(t["harmonics"], 1):
+            assert h["n"] == n
+            assert set(h) >= {"amplitude", "phase", "amplitude_interval95", "amplitude_stderr", "phase_stderr"}
+            lo, hi = h["amplitude_interval95"]
+            assert lo <= h["amplitude"] <= hi
+    assert "position_force_2_3_amplitude" in d["parameters"]
+    terms = read_model(model)["position_force"]
+    assert len(terms) == 2 and terms[1].harmonics[2].n == 3
+    assert terms[0].harmonics[0].amplitude == pytest.approx(pf[0]["harmonics"][0]["amplitude"])
+    assert terms[0].harmonics[0].extra["amplitude_interval95"] == pytest.approx(
+        pf[0]["harmonics"][0]["amplitude_interval95"])
+    # the printed table
+    code, out, err = invoke("identify", rotary, "--min-speed", 0.02, "--position-force", "6.283185307179586:1")
+    assert code == 0, err
+    assert "position force 1:" in out and "95 % interval of A_n" in out
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("0:1", "PERIOD must be finite and > 0"),
+    ("-1:1", "PERIOD must be finite and > 0"),
+    ("nan", "PERIOD must be finite and > 0"),
+    ("inf:2", "PERIOD must be finite and > 0"),
+    ("abc", "PERIOD must be a number or auto"),
+    ("0.02:40", "40 harmonics need at least 80 samples per period; the log has"),
+])
+def test_bad_input_one_line_nothing_written(rotary, tmp_path, spec, message):
+    model = tmp_path / "m.toml"
+    code, out, err = invoke("identify", rotary, "--min-speed", 0.02, "--position-force", spec, "-o", model)
+    assert code == 1, (code, out, err)
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+    assert not model.exists()
+
+
+def test_covered_period_warning_on_a_short_swing(tmp_path):
+    """Gravity only, a swing of +-1 rad about the bottom: 0.3 of the period covered."""
+    path = tmp_path / "swing.mcap"
+    write_log(path, *simulate((GRAVITY,), duration=12.0, amplitude=1.0, freq=0.4))
+    r = identify(path, IdentifyOptions(**OPTS, position_force=("6.283185307179586",)))
+    term = r.position_force[0]
+    assert term.extra["covered_periods"] < 1
+    assert any("less than one period" in w for w in r.warnings)
+    # gravity still fitted over the swing (its curvature separates it from the offset)
+    _check_term(term, GRAVITY)
+
+
+def test_combine_two_runs(tmp_path):
+    paths = []
+    for seed in (1, 2):
+        path = tmp_path / f"run{seed}.mcap"
+        write_log(path, *simulate((GRAVITY, COGGING), duration=10.0, seed=seed))
+        paths.append(path)
+    r = identify(paths[0], IdentifyOptions(**OPTS, position_force=("6.283185307179586:1", "0.7853981633974483:3")),
+                 combine=(paths[1],))
+    assert len(r.runs) == 2
+    _check_term(r.position_force[0], GRAVITY)
+    _check_term(r.position_force[1], COGGING)
+
+
+def test_auto_finds_the_cogging_period(tmp_path):
+    """Cogging alone (period 2 pi / 8, 3 harmonics): auto:3 finds the period."""
+    path = tmp_path / "cog.mcap"
+    write_log(path, *simulate((COGGING,), duration=12.0, amplitude=3.0, freq=0.2))
+    r = identify(path, IdentifyOptions(**OPTS, position_force=("auto:3",)))
+    term = r.position_force[0]
+    assert term.extra.get("auto") is True
+    assert term.period == pytest.approx(COGGING[0], rel=1e-3)
+    got = {h.n: h.amplitude for h in term.harmonics}
+    for n, amp, _ in COGGING[1]:
+        assert got[n] == pytest.approx(amp, rel=0.05)
+
+
+def test_delta_method_against_finite_differences():
+    """The standard errors of (A, phi) = g(c, s) are sqrt(J C J^T) with J the Jacobian of g:
+    checked against a central-difference Jacobian of hypot/atan2."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        cs = rng.normal(size=2)
+        L = rng.normal(size=(2, 2)) * 0.1
+        cov = L @ L.T
+        amp, phase, sa, sp = amplitude_phase(cs, cov)
+        h = 1e-7
+        J = np.empty((2, 2))
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = h
+            plus, minus = cs + e, cs - e
+            J[0, j] = (math.hypot(*plus) - math.hypot(*minus)) / (2 * h)
+            J[1, j] = (math.atan2(plus[1], plus[0]) - math.atan2(minus[1], minus[0])) / (2 * h)
+        ref = np.sqrt(np.diag(J @ cov @ J.T))
+        assert amp == pytest.approx(math.hypot(*cs))
+        assert math.sin(phase) * amp == pytest.approx(cs[1]) and math.cos(phase) * amp == pytest.approx(cs[0])
+        assert sa == pytest.approx(ref[0], rel=1e-6)
+        assert sp == pytest.approx(ref[1], rel=1e-6)
