@@ -9,6 +9,7 @@ set(SERVO_UIO_TESTS
   test_sample_guard
   test_identification_filters
   test_nonlinear_scan
+  test_position_force_columns
   test_per_interval
   test_estimators_independent
   test_plant_independent)

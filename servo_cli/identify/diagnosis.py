@@ -56,7 +56,8 @@ _WHAT = {"position": "position", "time": "time",
 
 _ADVICE = {
     "position": "a position-dependent force the model lacks (gravity, a spring or cable, cogging): identify with "
-                "--position-force (planned) or, for a periodic one, --ripple",
+                "--position-force PERIOD[:HARMONICS] (a rotary axis' gravity: --position-force 6.283185:1) or "
+                "--position-force auto[:HARMONICS]",
     "time": "a force varying in time the model lacks (an external load, a drift): identify on a run without it",
     "velocity": "the friction model does not fit (per-direction levels or slopes, a Stribeck effect): try "
                 "--friction asymmetric or --friction stribeck",

@@ -328,4 +328,5 @@ def warning_from(test: dict | None) -> str | None:
     omega, amp, share = test["omega"], math.hypot(*test["coef"]), test["share"]
     return (f"the residual is periodic in position: omega = {omega:.6g} rad/m (period {2 * math.pi / omega * 1e3:.4g} mm), "
             f"amplitude {amp:.3g} N, {100 * share:.3g} % of the residual sum of squares (p = {test['p']:.2g}, "
-            f"scan maximum under sign flips of the blocks); identify with --ripple")
+            f"scan maximum under sign flips of the blocks); identify with --position-force {2 * math.pi / omega:.6g} "
+            f"(a term of that period: add harmonics as PERIOD:HARMONICS) or --ripple")

@@ -259,3 +259,41 @@ def test_delta_method_against_finite_differences():
         assert math.sin(phase) * amp == pytest.approx(cs[1]) and math.cos(phase) * amp == pytest.approx(cs[0])
         assert sa == pytest.approx(ref[0], rel=1e-6)
         assert sp == pytest.approx(ref[1], rel=1e-6)
+
+
+def test_nonlinear_passes_take_position_force(rotary):
+    """--friction stribeck (the streaming nonlinear passes) with the position-force columns."""
+    r = identify(rotary, IdentifyOptions(**OPTS, friction="stribeck",
+                                         position_force=("6.283185307179586:1", "0.7853981633974483:3")))
+    assert r.parameters["b"] == pytest.approx(B, rel=0.03)
+    assert r.parameters["friction_coulomb"] == pytest.approx(FC, rel=0.05)
+    _check_term(r.position_force[0], GRAVITY)
+    _check_term(r.position_force[1], COGGING)
+
+
+def test_a_harmonic_beyond_the_filter_warns(rotary):
+    """Period 0.05 rad at the median speed (~5 rad/s) and k = 10 ms: w v k ~ 6 > 3."""
+    r = identify(rotary, IdentifyOptions(**OPTS, position_force=("0.05",)))
+    assert any("beyond the filter's reach" in w for w in r.warnings)
+
+
+def test_columns_are_the_closed_form_interval_means():
+    """The model's position-force columns (C++) against numpy's closed form of the means of
+    sin(n w x), cos(n w x) over each interval, x linear."""
+    from servo_cli.identify.filters import model_interval_means
+    from servo_cli.identify.models import FrictionModel
+
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.normal(0, 0.03, 2001))
+    v = rng.normal(0, 1, 2001)
+    model = FrictionModel("stribeck", 0.2, 40.0, position_force=((2 * math.pi, 1), (0.4, 3)))
+    g = model_interval_means(model, v, x)
+    assert g.shape == (2000, 3 + 2 + 8)
+    x0, x1 = x[:-1], x[1:]
+    col = 5
+    for omega, harmonics in ((1.0, 1), (2 * math.pi / 0.4, 3)):
+        for n in range(1, harmonics + 1):
+            a = n * omega
+            np.testing.assert_allclose(g[:, col], (np.cos(a * x0) - np.cos(a * x1)) / (a * (x1 - x0)), atol=1e-10)
+            np.testing.assert_allclose(g[:, col + 1], (np.sin(a * x1) - np.sin(a * x0)) / (a * (x1 - x0)), atol=1e-10)
+            col += 2
