@@ -152,6 +152,7 @@ def test_gravity_and_cogging_recovered(rotary_fit):
 def test_without_the_position_force_the_fit_is_poor_and_says_so(rotary):
     r = identify(rotary, IdentifyOptions(**OPTS))
     assert r.relative_force_error > 0.2
+    assert [d["cause"] for d in r.diagnosis] == ["position"]
     assert any("--position-force" in w for w in r.warnings)
 
 
