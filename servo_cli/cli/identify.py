@@ -28,6 +28,7 @@ Examples:
   servo-cli identify logs/emps.mcap -o emps-model.toml
   servo-cli identify logs/emps.mcap --friction asymmetric --validate pulses.mcap --json
   servo-cli identify drive.mcap --friction stribeck --ripple --k 3e-3 --plot identify.png
+  servo-cli identify run1.mcap run2.mcap --combine --position-force 6.283185:1 --position-force 0.785398:3
   servo-cli replay logs/emps.mcap --model emps-model.toml --estimator uio
   servo-cli identify 's3://fleet/runs/*.mcap' -o 's3://fleet/models/{stem}.toml' --summary fleet.parquet
 
@@ -158,7 +159,9 @@ def _print(result, output, plot_path, window=None) -> None:
         click.echo(f"filter: {result.k_choice.reason}")
     else:
         click.echo(f"filter: k = {result.k:g} s")
-    click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''}")
+    terms = len(result.position_force)
+    pf = f" + position force ({terms} term{'s' if terms > 1 else ''})" if terms else ""
+    click.echo(f"model: b x'' = a x' + u - F_model, friction {result.friction}{' + ripple' if result.ripple else ''}{pf}")
     click.echo(f"{'parameter':<28} {'value':>14} {'stderr':>11} {'systematic':>11} {'95 % interval (total)':>32}")
     systematic = result.uncertainty.systematic if result.uncertainty is not None else {}
     for name, value in result.parameters.items():
