@@ -115,9 +115,9 @@ def rotary_fit(rotary):
     return identify(rotary, IdentifyOptions(**OPTS, position_force=("6.283185307179586:1", "0.7853981633974483:3")))
 
 
-def _check_term(term, truth, tol=0.05):
+def _check_term(term, truth, tol=0.05, period_rel=1e-6):
     period, harmonics = truth
-    assert term.period == pytest.approx(period, rel=1e-6)
+    assert term.period == pytest.approx(period, rel=period_rel)
     got = {h.n: h for h in term.harmonics}
     for n, amp, phase in harmonics:
         h = got[n]
@@ -216,7 +216,7 @@ def test_combine_two_runs(tmp_path):
     paths = []
     for seed in (1, 2):
         path = tmp_path / f"run{seed}.mcap"
-        write_log(path, *simulate((GRAVITY, COGGING), duration=10.0, seed=seed))
+        write_log(path, *simulate((GRAVITY, COGGING), duration=6.0, seed=seed))
         paths.append(path)
     r = identify(paths[0], IdentifyOptions(**OPTS, position_force=("6.283185307179586:1", "0.7853981633974483:3")),
                  combine=(paths[1],))
@@ -228,7 +228,7 @@ def test_combine_two_runs(tmp_path):
 def test_auto_finds_the_cogging_period(tmp_path):
     """Cogging alone (period 2 pi / 8, 3 harmonics): auto:3 finds the period."""
     path = tmp_path / "cog.mcap"
-    write_log(path, *simulate((COGGING,), duration=12.0, amplitude=3.0, freq=0.2))
+    write_log(path, *simulate((COGGING,), duration=8.0, amplitude=3.0, freq=0.2))
     r = identify(path, IdentifyOptions(**OPTS, position_force=("auto:3",)))
     term = r.position_force[0]
     assert term.extra.get("auto") is True
@@ -298,3 +298,34 @@ def test_columns_are_the_closed_form_interval_means():
             np.testing.assert_allclose(g[:, col], (np.cos(a * x0) - np.cos(a * x1)) / (a * (x1 - x0)), atol=1e-10)
             np.testing.assert_allclose(g[:, col + 1], (np.sin(a * x1) - np.sin(a * x0)) / (a * (x1 - x0)), atol=1e-10)
             col += 2
+
+
+def test_auto_grid_reaches_one_period_over_the_travel():
+    """The auto grid: from 2 pi / travel (one period over the travel; the ripple grid starts at
+    two), steps of 2 pi / (4 H travel) (as many whole ones as fit, spread evenly), up to the
+    ripple grid's upper bound over H."""
+    from servo_cli.identify.position_force import period_grid
+    from servo_cli.identify.ripple import omega_grid_from
+
+    travel, v50, v99, dt, k = 3.0, 2.0, 5.0, 1e-3, 1e-2
+    for h in (1, 3):
+        g = period_grid(travel, v50, v99, dt, k, h)
+        assert g[0] == pytest.approx(2 * math.pi / travel)
+        hi = min(math.pi / (v99 * dt), 3.0 / (k * v50)) / h
+        assert g[-1] == pytest.approx(hi)
+        assert np.diff(g) == pytest.approx(np.full(len(g) - 1, (hi - g[0]) / (len(g) - 1)))
+        step, spacing = 2 * math.pi / (4 * h * travel), (hi - g[0]) / (len(g) - 1)
+        assert step * (1 - 1e-12) <= spacing < step * (1 + 1 / (len(g) - 2))  # the whole steps that fit
+    assert omega_grid_from(travel, v50, v99, dt, k)[0] == pytest.approx(4 * math.pi / travel)
+
+
+def test_auto_finds_gravity_over_one_and_a_half_periods(tmp_path):
+    """Gravity alone on a turn of +-4.7 rad (1.5 periods): below the ripple grid's two periods,
+    within the auto grid."""
+    path = tmp_path / "grav.mcap"
+    write_log(path, *simulate((GRAVITY,), duration=8.0, amplitude=4.7, freq=0.2))
+    r = identify(path, IdentifyOptions(**OPTS, position_force=("auto",)))
+    term = r.position_force[0]
+    assert 1 < term.extra["covered_periods"] < 2
+    assert term.period == pytest.approx(2 * math.pi, rel=1e-3)
+    _check_term(term, GRAVITY, period_rel=1e-3)
