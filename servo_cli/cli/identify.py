@@ -188,8 +188,9 @@ def _print_position_force(result) -> None:
     """The --position-force terms: per harmonic A_n, phi_n with their standard errors and total intervals."""
     for i, term in enumerate(result.position_force):
         extra = term.extra
+        searched = f" (searched, stderr {extra.get('period_stderr', math.nan):.3g})" if extra.get("auto") else ""
         click.echo(f"position force {i + 1}: F_p = sum_n A_n sin(n 2 pi x / P + phi_n), P = {term.period:.7g}"
-                   f"{' (searched)' if extra.get('auto') else ''}, covered periods {extra['covered_periods']:.3g}")
+                   f"{searched}, covered periods {extra['covered_periods']:.3g}")
         click.echo(f"  {'n':>3} {'A_n':>12} {'stderr':>10} {'95 % interval of A_n (total)':>30} {'phi_n [rad]':>12} "
                    f"{'stderr':>10} {'95 % interval of phi_n':>26}")
         for h in term.harmonics:

@@ -40,7 +40,7 @@ MAX_TERMS = 8
 TABLE = "position_force"
 _HARMONIC_KEYS = {"n", "amplitude", "phase", "amplitude_interval95", "phase_interval95", "amplitude_stderr",
                   "phase_stderr"}
-_TERM_KEYS = {"period", "harmonics", "covered_periods", "auto"}
+_TERM_KEYS = {"period", "harmonics", "covered_periods", "auto", "period_stderr"}
 
 
 @dataclass(frozen=True)

@@ -642,7 +642,8 @@ def position_force_terms(options: IdentifyOptions) -> tuple[tuple[float, int], .
     return tuple((s.period, s.harmonics) for s in specs)
 
 
-def _resolve_auto(path: str, runs: list[str], options: IdentifyOptions) -> IdentifyOptions:
+def _resolve_auto(path: str, runs: list[str], options: IdentifyOptions,
+                  period_errors: dict | None = None) -> IdentifyOptions:
     """``--position-force auto``: a pass over the log(s) with the linear base model (``coulomb``
     for ``stribeck``; no ripple) and the fixed terms, keeping the head; the base period of each
     auto term searched on the head (:func:`.position_force.resolve_auto`), the travel and speeds
@@ -670,7 +671,7 @@ def _resolve_auto(path: str, runs: list[str], options: IdentifyOptions) -> Ident
     sig = _Signals.concat(rd.rows).head(KEEP_LIMIT)
     st = rd.stats
     found = pf_mod.resolve_auto(specs, base, sig, rd.k, rd.dt, rd.block, _sums_from_signals, st.travel,
-                                st.percentile(50), st.percentile(99))
+                                st.percentile(50), st.percentile(99), period_errors)
     return dataclasses.replace(options, position_force=found, k=rd.k if options.k is None else options.k)
 
 
@@ -691,7 +692,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     nonlinear = options.friction == "stribeck" or options.ripple
     requested_k = options.k
     specs = pf_mod.specs_of(options.position_force)  # as requested (auto marked)
-    searched = _resolve_auto(path, runs, options)
+    period_errors: dict[int, float] = {}  # auto terms: the period's standard error on the searched head
+    searched = _resolve_auto(path, runs, options, period_errors)
     auto_k = searched.k if requested_k is None and searched is not options else None
     options = dataclasses.replace(searched, k=requested_k)  # k chosen again (and reported) by the fit's pass
     if nonlinear:  # in passes over the log, flat in memory (servo_cli/identify/nonlinear.py)
@@ -739,8 +741,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
         excluded += [{**e, "log": run} if len(runs) > 1 else e for e in _excluded(replayed)]
     warnings += _bad_sample_warning(excluded)
     interval95 = {n: unc.interval(n, v) for n, v in values.items()}
-    terms = (pf_mod.terms_of(specs, model, values, errors, interval95, stats.travel) if model.position_force
-             else [])
+    terms = (pf_mod.terms_of(specs, model, values, errors, interval95, stats.travel, period_errors)
+             if model.position_force else [])
     result = IdentifyResult(
         source=redact(path), friction=options.friction, ripple=options.ripple, parameters=values, stderr=errors,
         interval95=interval95,

@@ -16,7 +16,8 @@ This module holds what is particular to the term:
   of base frequencies from one period over the travel (``2 pi / travel``) to where the highest
   harmonic reaches the lower of the motion's spatial Nyquist frequency and the filter's reach
   (the ripple grid's bounds, :func:`.ripple.omega_grid_from`, divided by ``H``), in steps of
-  ``2 pi / (4 H travel)``, then golden section; on the log's head (signals in memory);
+  ``2 pi / (4 H travel)``, then golden section; on the log's head (signals in memory), with the
+  period's block-robust standard error there (:func:`period_stderr`);
 - :func:`check_terms`: the harmonic bound (the highest harmonic's spatial period ``P/H`` must
   hold at least ``MIN_SAMPLES_PER_HARMONIC`` samples at the median speed: a one-line error), a
   harmonic beyond the filter's reach (``n w v_50 k > FILTER_LIMIT``: a warning) and the covered
@@ -157,10 +158,45 @@ def search_period(model: FrictionModel, sig, k, dt, block, sums_fn, harmonics: i
     return 2 * math.pi / (0.5 * (a + b))
 
 
+#: Relative step of the central difference of the columns in the base frequency.
+_DIFF_STEP = 1e-5
+
+
+def period_stderr(model: FrictionModel, sig, k, dt, block, sums_fn, period: float, harmonics: int) -> float:
+    """The block-robust standard error of a searched period on the rows it was searched on: the
+    sandwich of ``[X0, R(w), J]`` (``J = sum_n c_n dS_n/dw + s_n dC_n/dw``, the prediction's
+    derivative in the base frequency, the columns' derivative by a central difference), blocks
+    as the fit's; ``se(P) = 2 pi / w^2 se(w)``. NaN with fewer than 3 blocks."""
+    proj = _Projection(model, sig, k, dt, block, sums_fn, harmonics)
+    w = 2 * math.pi / period
+    R = proj.columns(w)[sig.used]
+    dR = (proj.columns(w * (1 + _DIFF_STEP)) - proj.columns(w * (1 - _DIFF_STEP)))[sig.used] / (2 * w * _DIFF_STEP)
+    X = np.hstack([proj.X0, R])
+    theta = np.linalg.lstsq(X, proj.y, rcond=None)[0]
+    coef = theta[proj.X0.shape[1]:]
+    # S_n (sin column) carries c_n, C_n (cos column) s_n: the columns alternate sin, cos
+    J = dR @ coef
+    Z = np.hstack([X, J[:, None]])
+    e = proj.y - X @ theta
+    ids = np.floor(sig.time[sig.used] / block).astype(np.int64)
+    _, inverse = np.unique(ids, return_inverse=True)
+    G = int(inverse.max()) + 1 if len(inverse) else 0
+    if G < 3:
+        return math.nan
+    scores = np.zeros((G, Z.shape[1]))
+    np.add.at(scores, inverse, Z * e[:, None])
+    scale = np.sqrt(np.sum(Z * Z, axis=0))
+    scale[scale == 0] = 1
+    Ainv = np.linalg.pinv((Z.T @ Z) / np.outer(scale, scale), hermitian=True) / np.outer(scale, scale)
+    cov = G / (G - 1) * Ainv @ (scores.T @ scores) @ Ainv
+    return float(2 * math.pi / w**2 * math.sqrt(max(cov[-1, -1], 0.0)))
+
+
 def resolve_auto(specs, base: FrictionModel, sig, k, dt, block, sums_fn, travel: float, v50: float,
-                 v99: float) -> tuple[PositionForceSpec, ...]:
+                 v99: float, errors: dict | None = None) -> tuple[PositionForceSpec, ...]:
     """The specs with every ``auto`` period found (:func:`search_period`, one term after the other,
-    each with the fixed terms and the terms found before it in the fit)."""
+    each with the fixed terms and the terms found before it in the fit); ``errors`` (when
+    given) gets each found term's index -> :func:`period_stderr`."""
     fixed = [(s.period, s.harmonics) for s in specs if not s.auto]
     out = []
     for s in specs:
@@ -173,13 +209,15 @@ def resolve_auto(specs, base: FrictionModel, sig, k, dt, block, sums_fn, travel:
                                 f"({travel:.4g}) to search a period")
         model = dataclasses.replace(base, position_force=tuple(fixed))
         period = search_period(model, sig, k, dt, block, sums_fn, s.harmonics, grid)
+        if errors is not None:
+            errors[len(out)] = period_stderr(model, sig, k, dt, block, sums_fn, period, s.harmonics)
         fixed.append((period, s.harmonics))
         out.append(dataclasses.replace(s, period=period))
     return tuple(out)
 
 
 def terms_of(specs, model: FrictionModel, values: dict, errors: dict, intervals: dict,
-             travel: float) -> list[PositionForceTerm]:
+             travel: float, period_errors: dict | None = None) -> list[PositionForceTerm]:
     """The identified terms, each harmonic with its standard errors and total 95 % intervals
     (``Harmonic.extra``), each term with ``covered_periods`` (and ``auto`` when searched)."""
     out = []
@@ -196,5 +234,6 @@ def terms_of(specs, model: FrictionModel, values: dict, errors: dict, intervals:
         extra = {"covered_periods": travel / period}
         if spec.auto:
             extra["auto"] = True
+            extra["period_stderr"] = (period_errors or {}).get(i, math.nan)
         out.append(PositionForceTerm(period, tuple(hs), extra))
     return out

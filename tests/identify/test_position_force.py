@@ -233,6 +233,7 @@ def test_auto_finds_the_cogging_period(tmp_path):
     term = r.position_force[0]
     assert term.extra.get("auto") is True
     assert term.period == pytest.approx(COGGING[0], rel=1e-3)
+    assert 0 < term.extra["period_stderr"] < 1e-3 * term.period  # the head's block-robust standard error
     got = {h.n: h.amplitude for h in term.harmonics}
     for n, amp, _ in COGGING[1]:
         assert got[n] == pytest.approx(amp, rel=0.05)
