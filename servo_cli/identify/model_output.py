@@ -93,4 +93,5 @@ def model_text(result) -> str:
               f"it); [{INFO_TABLE}]: the rest, and how it was fitted\n(simulate ignores it). See docs/identify.md.")
     units = getattr(result, "units", LINEAR)
     return model_toml(plant, identification_table(result), comments(units), header,
+                      position_force=tuple(getattr(result, "position_force", ()) or ()),
                       units=(units.position, units.force))

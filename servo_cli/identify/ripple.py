@@ -41,6 +41,7 @@ false-alarm rate ``FALSE_ALARM`` (1 %) on residuals without ripple:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -100,7 +101,7 @@ class _Scan:
 
     def __init__(self, model: FrictionModel, sig, k, dt, block, sums_fn) -> None:
         self.sig, self.k, self.dt = sig, k, dt
-        base = FrictionModel(model.kind, model.stribeck_velocity, None)
+        base = dataclasses.replace(model, ripple_omega=None)  # the position-force columns kept
         _, X = sums_fn(base, sig, k, dt, block)
         m = sig.used
         self.X0 = X[m]
@@ -327,7 +328,8 @@ def warning_from(test: dict | None, units: AxisUnits = LINEAR) -> str | None:
         return None
     omega, amp, share = test["omega"], math.hypot(*test["coef"]), test["share"]
     period = 2 * math.pi / omega
-    period = f"{period * 1e3:.4g} mm" if units.kind == "linear" else f"{period:.4g} rad"
-    return (f"the residual is periodic in position: omega = {omega:.6g} {units.spatial_frequency} (period {period}), "
+    period_text = f"{period * 1e3:.4g} mm" if units.kind == "linear" else f"{period:.4g} rad"
+    return (f"the residual is periodic in position: omega = {omega:.6g} {units.spatial_frequency} (period {period_text}), "
             f"amplitude {amp:.3g} {units.force}, {100 * share:.3g} % of the residual sum of squares (p = {test['p']:.2g}, "
-            f"scan maximum under sign flips of the blocks); identify with --ripple")
+            f"scan maximum under sign flips of the blocks); identify with --position-force {period:.6g} "
+            f"(a term of that period: add harmonics as PERIOD:HARMONICS) or --ripple")
