@@ -29,7 +29,7 @@ def invoke(*args):
     return code, out.getvalue(), err.getvalue()
 
 
-def write_rotary(path, kind="rotary", q=None, duration=6.0):
+def write_rotary(path, kind="rotary", q=None, duration=6.0, offset=0.0):
     """A rotary axis on a sine, written with LogWriter: u = b x'' - a x' + Fc sign(x') [N m]
     (``q``: the angle rounded to that lattice [rad])."""
     t = np.arange(int(round(duration / DT))) * DT
@@ -37,6 +37,7 @@ def write_rotary(path, kind="rotary", q=None, duration=6.0):
     v = AMPLITUDE * OMEGA * np.cos(OMEGA * t)
     acc = -AMPLITUDE * OMEGA**2 * np.sin(OMEGA * t)
     u = B * acc - A * v + FC * np.sign(v)
+    x = x + offset
     if q is not None:
         x = np.round(x / q) * q
     meta = {"position_topic": f"{topics.DRIVE_TOPIC}:position", "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage",
@@ -102,6 +103,20 @@ def test_bad_metadata_value_is_one_line(tmp_path):
     assert code != 0 and "axis_units" in err and len(err.strip().splitlines()) == 1
     code, out, err = invoke("info", path, "--units", "rotary", "--json")  # --units overrides it
     assert code == 0 and json.loads(out)["units"]["axis"] == "rotary"
+
+
+@pytest.mark.parametrize("kind, bound, rejected", [("rotary", None, False), ("linear", None, True),
+                                                    ("rotary", 1000.5, True), ("rotary", 1001.5, False)])
+def test_position_bound_is_per_axis_kind(tmp_path, kind, bound, rejected):
+    """A multi-turn angle (1000 +- 1 rad) is no bad sample on a rotary axis (no default bound); on a
+    linear axis 1000 +- 1 m passes the 1e3 m default bound in half the samples; --max-position
+    given is used as given on either, at the boundary's two sides."""
+    log = write_rotary(tmp_path / f"{kind}.mcap", kind=kind, duration=2.0, offset=1000.0)
+    extra = [] if bound is None else ["--max-position", bound]
+    code, out, err = invoke("replay", log, "--estimator", "uio", "--json", *extra)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert bool(doc["rejected"]) == rejected, doc["rejected"]
 
 
 def test_replay_json_table_and_parquet_units(rotary_log, tmp_path):

@@ -37,7 +37,8 @@ def write_log(path: str, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> None:
     with LogWriter(path) as log:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
         log.add_metadata(topics.METADATA_NAME, {"position_topic": f"{topics.DRIVE_TOPIC}:position",
-                                                "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage"})
+                                                "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage",
+                                                "axis_units": "rotary"})  # both recordings are of rotary axes
         log.write(times, {drive: {"encoder_counts": np.zeros(len(t), np.int64), "position": x, "voltage": u}})
 
 

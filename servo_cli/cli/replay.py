@@ -89,8 +89,9 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
                    "first sample) [s].")
 @click.option("--pair-tolerance", type=float, default=None,
               help="Max time between paired position and voltage samples [s] (default dt/4).")
-@click.option("--max-position", type=float, default=1e3, show_default=True,
-              help="A sample with |position| above this [m] is bad: not fed, the estimate held, reported.")
+@click.option("--max-position", type=float, default=None,
+              help="A sample with |position| above this [m or rad] is bad: not fed, the estimate held, reported "
+                   "(default 1e3 m on a linear axis, no bound on a rotary one: an angle accumulates over turns).")
 @click.option("--max-voltage", type=float, default=1e6, show_default=True,
               help="A sample with |voltage| (after the gain) above this is bad, likewise.")
 @window_options("Replay")
@@ -263,7 +264,8 @@ def _print_many(results, info, t_min):
     head = f"{'log':<{width}} {'samples':>9} {'rate [Hz]':>10} {'duration [s]':>12} {'gaps':>5}"
     head += "".join(f" {f'{n} {what}':>{widths[n]}}" for n in names)
     click.echo(f"replayed {len(results)} logs: {info.describe()}")
-    click.echo(head + (f"   [N], t >= {t_min:g} s" if names else ""))
+    forces = sorted({(r.get("units") or {}).get("force", "N") for r in ok}) or ["N"]
+    click.echo(head + (f"   [{' or '.join(forces)}], t >= {t_min:g} s" if names else ""))
     for r in results:
         click.echo(_many_row(r, width, widths, scored))
     if scored and any(not r.get("metrics") for r in ok):

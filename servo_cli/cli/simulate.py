@@ -17,7 +17,7 @@ from servo_cli.common.config import load_config
 from servo_cli.common.model_file import model_json, read_model
 from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
 from servo_cli.common.position_force import from_toml
-from servo_cli.common.units import KINDS
+from servo_cli.common.units import KINDS, LINEAR, AxisUnits, axis_units
 
 _CHOICES = {"estimator": ["uio", "eso", "ndo", "smo", "none"], "measurement": ["ideal", "encoder"],
             "units": list(KINDS)}
@@ -51,16 +51,18 @@ def _parameter_options(func):
     return func
 
 
-def print_metrics(metrics: Metrics) -> None:
+def print_metrics(metrics: Metrics, units: AxisUnits = LINEAR) -> None:
     click.echo(f"metrics for t >= {metrics.t_min:g} s ({metrics.samples} samples)")
     if metrics.samples == 0:
         click.echo("  (no samples in the window: the run ends before --t-min)")
         return
-    click.echo(f"{'estimator':<10} {'rms(F-F_hat) [N]':>18} {'max|F-F_hat| [N]':>18}")
+    f = units.force
+    click.echo(f"{'estimator':<10} {f'rms(F-F_hat) [{f}]':>20} {f'max|F-F_hat| [{f}]':>20}")
     for name, m in metrics.estimators.items():
-        click.echo(f"{name:<10} {m.rms:>18.4f} {m.max:>18.4f}")
+        click.echo(f"{name:<10} {m.rms:>20.4f} {m.max:>20.4f}")
     if metrics.tracking_rms == metrics.tracking_rms:
-        click.echo(f"tracking error: rms {metrics.tracking_rms:.4e} m, max {metrics.tracking_max:.4e} m")
+        x = units.position
+        click.echo(f"tracking error: rms {metrics.tracking_rms:.4e} {x}, max {metrics.tracking_max:.4e} {x}")
 
 
 @click.command(
@@ -136,7 +138,8 @@ def simulate(scenario_name, config_path, model_path, output, no_log, log_topics,
         click.echo(f"warning: estimates are not finite (NaN or infinite: the estimator diverged; check the parameters) "
                    f"for {', '.join(diverged)}: their metrics are NaN", err=True)
     if as_json:
-        doc = {"output": None if path is None else os.fspath(path), "metrics": metrics.as_dict()}
+        doc = {"output": None if path is None else os.fspath(path), "metrics": metrics.as_dict(),
+               "units": axis_units(scenario.units).as_dict()}
         if diverged:
             doc["non_finite_estimates"] = {"estimators": diverged, "reason": "the estimates are not finite (NaN or "
                                            "infinite: the estimator diverged): its metrics are null"}
@@ -147,6 +150,6 @@ def simulate(scenario_name, config_path, model_path, output, no_log, log_topics,
     if scenario.position_force:
         click.echo(f"position force: {len(scenario.position_force)} term(s)"
                    f"{', fed forward in the controller' if scenario.position_force_feedforward else ''}")
-    print_metrics(metrics)
+    print_metrics(metrics, axis_units(scenario.units))
     if path is not None:
         click.echo(f"wrote {display(path)}")

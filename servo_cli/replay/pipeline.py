@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -86,7 +86,9 @@ class ReplayOptions:
     uio_form: str = "position"
     t_min: float = 0.1
     pair_tolerance: float | None = None  # [s]; default dt/4
-    max_position: float = 1e3  # |x1| beyond this [m] is a bad sample
+    #: |x1| beyond this is a bad sample; None: 1e3 m on a linear axis, no bound on a rotary one
+    #: (an angle accumulates over turns: a motor at 3000 rpm passes 1e3 rad in 3.2 s)
+    max_position: float | None = None
     max_voltage: float = 1e6  # |u| beyond this (after the gain) is a bad sample
     model: dict | None = None  # a model file's tables (--model), recorded in the output's metadata
     model_file: str | None = None  # its name, for the summary and the output's metadata
@@ -486,8 +488,8 @@ def replay(
         writer = None if output is None else open_output(os.fspath(output), options.estimators,
                                                          replay_metadata(path, setup.summary()),
                                                          truth=setup.truth is not None)
-        run = _Run(options, setup.chain, setup.probe.dt, setup.scale, setup.gain, setup.truth is not None,
-                   per_interval=setup.per_interval_only)
+        run = _Run(with_position_limit(options, setup.units), setup.chain, setup.probe.dt, setup.scale, setup.gain,
+                   setup.truth is not None, per_interval=setup.per_interval_only)
         _stream(reader, setup.blocks, run, [f for f in (writer, sink) if f is not None], writer, keep, on_progress)
         dropped = setup.blocks.dropped
         damage = getattr(reader, "damage", None)
@@ -678,7 +680,9 @@ class _Run:
 
     def __init__(self, options: ReplayOptions, chain: EstimatorChain, dt: float, scale: float, gain: float,
                  has_truth: bool, per_interval: bool = False) -> None:
-        self.options, self.chain, self.dt = options, chain, dt
+        # the position bound of a linear axis unless the caller resolved it (with_position_limit)
+        self.options = options if options.max_position is not None else replace(options, max_position=LINEAR_MAX_POSITION)
+        self.chain, self.dt = chain, dt
         self.scale, self.gain = scale, gain
         self.dt_ns = dt * 1e9
         self.t0: int | None = None  # the log's start [ns]: times are from it
@@ -825,13 +829,26 @@ class _Run:
                     outputs[name][s0:s1] = self.held[name]
 
 
+#: The default bound of |position| on a linear axis [m] (``ReplayOptions.max_position``).
+LINEAR_MAX_POSITION = 1e3
+
+
+def with_position_limit(options: ReplayOptions, units) -> ReplayOptions:
+    """``options`` with ``max_position`` resolved for the axis: as given, else 1e3 m on a linear
+    axis and no bound (inf) on a rotary one."""
+    if options.max_position is not None:
+        return options
+    return replace(options, max_position=LINEAR_MAX_POSITION if units.kind == "linear" else math.inf)
+
+
 def _check_options(options: ReplayOptions) -> None:
     """Rejects bad replay settings before any work, naming the option."""
     checks = (
         ("--t-min", options.t_min, math.isfinite(options.t_min)),
         ("--pair-tolerance", options.pair_tolerance,
          options.pair_tolerance is None or (math.isfinite(options.pair_tolerance) and options.pair_tolerance >= 0)),
-        ("--max-position", options.max_position, math.isfinite(options.max_position) and options.max_position > 0),
+        ("--max-position", options.max_position,
+         options.max_position is None or (math.isfinite(options.max_position) and options.max_position > 0)),
         ("--max-voltage", options.max_voltage, math.isfinite(options.max_voltage) and options.max_voltage > 0),
     )
     if options.window is not None:
