@@ -690,7 +690,7 @@ def _resolve_auto(path: str, runs: list[str], options: IdentifyOptions,
         _check_log(" + ".join(runs) if len(runs) > 1 else path, rd, options)
         st = rd.stats
         pf_mod.check_terms(specs, tuple((s.period if not s.auto else st.travel, s.harmonics) for s in specs),
-                           st.travel, st.percentile(50), rd.dt, rd.k)  # raises the harmonic bound's error
+                           st.travel, st.percentile(50), rd.dt, rd.k, rd.units.velocity)  # raises the bound's error
         raise ServoCliError(f"--position-force: {sum(s.harmonics for s in specs)} harmonics in all make "
                             f"{columns} columns with the rest of the model; at most {MAX_COLUMNS}")
     if not any(s.auto for s in specs):
@@ -749,8 +749,8 @@ def identify(path_or_reader, options: IdentifyOptions | None = None, *, validate
     if auto_k is not None and abs(auto_k / k - 1) > 1e-9:  # cannot happen: the same head, the same choice
         fit_warnings.append(f"--position-force auto: the period was searched at k = {auto_k:g} s, the fit is at "
                             f"k = {k:g} s")
-    pf_warnings = (pf_mod.check_terms(specs, model.position_force, stats.travel, stats.percentile(50), dt, k)
-                   if model.position_force else [])
+    pf_warnings = (pf_mod.check_terms(specs, model.position_force, stats.travel, stats.percentile(50), dt, k,
+                                      rd.units.velocity) if model.position_force else [])
     sig = _Signals.concat(rd.rows) if rd.rows else None
     rd.rows = []  # held once, in sig
     values, errors = named_parameters(model, fit.theta, cov, nl_var)

@@ -53,7 +53,7 @@ def spec_text(spec: PositionForceSpec) -> str:
 
 
 def check_terms(specs, terms: tuple[tuple[float, int], ...], travel: float, v50: float, dt: float,
-                k: float) -> list[str]:
+                k: float, velocity_unit: str = "per s") -> list[str]:
     """The harmonic bound (raises :class:`ServoCliError`) and the warnings of the terms: a
     harmonic beyond the filter's reach, a log covering less than one period."""
     warnings = []
@@ -62,17 +62,20 @@ def check_terms(specs, terms: tuple[tuple[float, int], ...], travel: float, v50:
         per_period = period / max(v50 * dt, 1e-300)  # samples per period at the median speed
         need = MIN_SAMPLES_PER_HARMONIC * harmonics
         if per_period < need:
+            most = int(per_period // MIN_SAMPLES_PER_HARMONIC)
+            advice = (f"use at most {most} harmonic{'s' if most > 1 else ''}" if most >= 1 else
+                      "the period is too short for this log's speed and sample rate")
             raise ServoCliError(
-                f"--position-force {text}: {harmonics} harmonics need at least {need:g} samples per period; "
-                f"the log has {per_period:.3g} (median speed {v50:.3g} per s, dt {dt:g} s; the highest harmonic's "
-                f"period {period / harmonics:.4g} must hold {MIN_SAMPLES_PER_HARMONIC:g} samples): use at most "
-                f"{max(int(per_period // MIN_SAMPLES_PER_HARMONIC), 0)} harmonics")
+                f"--position-force {text}: {harmonics} harmonic{'s need' if harmonics > 1 else ' needs'} at least "
+                f"{need:g} samples per period; the log has {per_period:.3g} (median speed {v50:.3g} {velocity_unit}, "
+                f"dt {dt:g} s; the highest harmonic's period {period / harmonics:.4g} must hold "
+                f"{MIN_SAMPLES_PER_HARMONIC:g} samples): {advice}")
         omega = 2 * math.pi / period
         beyond = [n for n in range(1, harmonics + 1) if n * omega * v50 * k > FILTER_LIMIT]
         if beyond:
             warnings.append(
                 f"--position-force {text}: harmonic{'s' if len(beyond) > 1 else ''} {_ranges(beyond)} beyond the "
-                f"filter's reach (n w v_50 k > {FILTER_LIMIT:g} at the median speed {v50:.3g} per s, k = {k:g} s: "
+                f"filter's reach (n w v_50 k > {FILTER_LIMIT:g} at the median speed {v50:.3g} {velocity_unit}, k = {k:g} s: "
                 f"H passes under a tenth of it; only the slow samples carry it): a smaller --k reaches further")
         covered = travel / period
         if covered < 1:
