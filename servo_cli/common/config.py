@@ -16,6 +16,27 @@ else:  # pragma: no cover
 IGNORED_TABLES = ("identification",)
 
 
+def toml_value(v: Any) -> str:
+    """One value as TOML text (what the model file and the ``[[position_force]]`` tables write):
+    booleans, integers, floats (``repr``, so they read back bit for bit; ``nan``/``inf``),
+    arrays of these, strings quoted and escaped."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if v != v:
+            return "nan"
+        if v in (float("inf"), float("-inf")):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
+    s = "".join(c if c >= " " and c != "\x7f" else f"\\u{ord(c):04x}" for c in s)  # no raw control character
+    return f'"{s}"'
+
+
 def read_toml(path: str) -> dict[str, Any]:
     """The tables of a TOML file; a missing or malformed file is one error naming it."""
     try:

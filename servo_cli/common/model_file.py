@@ -34,11 +34,10 @@ that is not a finite number or is out of its physical range (``servo_cli.common.
 """
 from __future__ import annotations
 
-import math
 import os
 from typing import Any, Mapping
 
-from servo_cli.common.config import read_toml
+from servo_cli.common.config import read_toml, toml_value
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.outputs import atomic_file
 from servo_cli.common.parameters import BOUNDS, in_bounds, number, rule_of
@@ -118,24 +117,6 @@ def check_plant(plant: Mapping[str, Any], where: str) -> None:
             raise ServoCliError(f"{where}: missing key {key!r} in [{PLANT_TABLE}]")
 
 
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        f = v
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return repr(f)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{s}"'
-
-
 def model_toml(plant: Mapping[str, float], identification: Mapping[str, Any], comments: Mapping[str, str] | None = None,
                header: str = "", position_force: tuple[PositionForceTerm, ...] = (),
                units: tuple[str, str] = ("m", "N")) -> str:
@@ -146,16 +127,16 @@ def model_toml(plant: Mapping[str, float], identification: Mapping[str, Any], co
     lines.append(f"[{PLANT_TABLE}]")
     for key, value in plant.items():
         note = f"  # {comments[key]}" if key in comments else ""
-        lines.append(f"{key} = {_value(value)}{note}")
+        lines.append(f"{key} = {toml_value(value)}{note}")
     lines += ["", f"[{INFO_TABLE}]"]
     subtables = {k: v for k, v in identification.items() if isinstance(v, dict)}
     for key, value in identification.items():
         if key not in subtables:
             note = f"  # {comments[key]}" if key in comments else ""
-            lines.append(f"{key} = {_value(value)}{note}")
+            lines.append(f"{key} = {toml_value(value)}{note}")
     for name, table in subtables.items():
         lines += ["", f"[{INFO_TABLE}.{name}]"]
-        lines += [f"{key} = {_value(value)}" for key, value in table.items()]
+        lines += [f"{key} = {toml_value(value)}" for key, value in table.items()]
     lines += toml_lines(position_force, *units)
     return "\n".join(lines) + "\n"
 

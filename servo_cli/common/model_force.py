@@ -32,9 +32,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
+from servo_cli.common.position_force import core_maps
 
 FRICTION_KINDS = ("coulomb", "asymmetric", "stribeck")
 _PER_DIRECTION = ("friction_viscous_positive", "friction_coulomb_positive", "friction_viscous_negative",
@@ -129,9 +129,7 @@ def model_force(model: Mapping[str, Any], where: str) -> ModelForce:
     maps = []
     for i, t in enumerate(model.get(POSITION_FORCE_TABLE, ())):
         try:
-            maps.append(_core.PositionForceMap(float(t.period), [int(h.n) for h in t.harmonics],
-                                               [float(h.amplitude) for h in t.harmonics],
-                                               [float(h.phase) for h in t.harmonics]))
+            maps += core_maps((t,))
         except ValueError as exc:
             raise ServoCliError(f"{where}: [[{POSITION_FORCE_TABLE}]] #{i + 1}: {exc}") from None
     return ModelForce(kind, params, ripple, tuple(maps))

@@ -31,6 +31,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from servo_cli.common.config import toml_value
 from servo_cli.common.errors import ServoCliError
 
 #: Harmonics per term, at most (the firmware map's capacity is chosen per term at export).
@@ -71,6 +72,16 @@ class PositionForceTerm:
         return {"period": self.period, **dict(self.extra),
                 "harmonics": [{"n": h.n, "amplitude": h.amplitude, "phase": h.phase, **dict(h.extra)}
                               for h in self.harmonics]}
+
+
+def core_maps(terms: Iterable[PositionForceTerm]) -> list:
+    """The C++ maps (``_core.PositionForceMap``, batch ``evaluate``) of the terms, in order;
+    ``ValueError`` from the extension names a bad parameter (the caller says which term)."""
+    from servo_cli import _core
+
+    return [_core.PositionForceMap(float(t.period), [int(h.n) for h in t.harmonics],
+                                   [float(h.amplitude) for h in t.harmonics], [float(h.phase) for h in t.harmonics])
+            for t in terms]
 
 
 def evaluate(terms: Iterable[PositionForceTerm], x: np.ndarray) -> np.ndarray:
@@ -177,33 +188,16 @@ def from_toml(value: Any, where: str) -> tuple[PositionForceTerm, ...]:
     return tuple(terms)
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{s}"'
-
-
 def toml_lines(terms: Iterable[PositionForceTerm], position_unit: str = "m", force_unit: str = "N") -> list[str]:
     """The ``[[position_force]]`` tables of ``terms`` (for a model file or a scenario)."""
     lines: list[str] = []
     for t in terms:
         lines += ["", f"[[{TABLE}]]  # F_p(x) = sum_n amplitude_n sin(n 2 pi x / period + phase_n)",
-                  f"period = {_toml_value(float(t.period))}  # {position_unit}"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in t.extra.items()]
+                  f"period = {toml_value(float(t.period))}  # {position_unit}"]
+        lines += [f"{k} = {toml_value(v)}" for k, v in t.extra.items()]
         for h in t.harmonics:
             lines += [f"[[{TABLE}.harmonics]]", f"n = {int(h.n)}",
-                      f"amplitude = {_toml_value(float(h.amplitude))}  # {force_unit}",
-                      f"phase = {_toml_value(float(h.phase))}  # rad"]
-            lines += [f"{k} = {_toml_value(v)}" for k, v in h.extra.items()]
+                      f"amplitude = {toml_value(float(h.amplitude))}  # {force_unit}",
+                      f"phase = {toml_value(float(h.phase))}  # rad"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in h.extra.items()]
     return lines

@@ -33,6 +33,7 @@ from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify import position_force as pf_mod
 from servo_cli.identify import uncertainty
 from servo_cli.identify import min_speed as min_speed_mod
+from servo_cli.identify.golden import golden_minimum
 from servo_cli.common.position_force import MAX_TERMS
 from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
 from servo_cli.common.units import AxisUnits, LINEAR, units_of_metadata
@@ -575,24 +576,6 @@ def _sums_from_signals(model: FrictionModel, sig: _Signals, k: float, dt: float,
     return sums, (np.column_stack(base + [cols]) if design else None)
 
 
-def _golden(f: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
-    """Minimum of a unimodal f on [lo, hi] (golden-section search)."""
-    g = (math.sqrt(5) - 1) / 2
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    while b - a > tol:
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-    return 0.5 * (a + b)
-
-
 def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tuple[float, float]) -> FrictionModel:
     """``xs`` by variable projection: a log-spaced scan, then golden section on log xs."""
     def rss(log_xs: float) -> float:
@@ -604,7 +587,7 @@ def _fit_stribeck(model: FrictionModel, sig: _Signals, k, dt, block, speeds: tup
     values = [rss(v) for v in grid]
     i = int(np.argmin(values))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    best = _golden(rss, a, b, 1e-4)
+    best = golden_minimum(rss, a, b, atol=1e-4)
     return dataclasses.replace(model, kind="stribeck", stribeck_velocity=math.exp(best))
 
 

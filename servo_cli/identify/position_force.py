@@ -36,6 +36,7 @@ import numpy as np
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.position_force import Harmonic, PositionForceSpec, PositionForceTerm, parse_spec
 from servo_cli.identify.filters import filter_columns
+from servo_cli.identify.golden import golden_minimum
 from servo_cli.identify.models import FrictionModel
 from servo_cli.identify.ripple import FILTER_LIMIT, MAX_GRID
 
@@ -145,20 +146,8 @@ def search_period(model: FrictionModel, sig, k, dt, block, sums_fn, harmonics: i
     proj = _Projection(model, sig, k, dt, block, sums_fn, harmonics)
     values = np.array([proj.rss(w) for w in grid])
     i = int(np.argmin(values))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    g = (math.sqrt(5) - 1) / 2
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = proj.rss(c), proj.rss(d)
-    while b - a > 1e-7 * max(abs(b), 1.0):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = proj.rss(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = proj.rss(d)
-    return 2 * math.pi / (0.5 * (a + b))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    return 2 * math.pi / golden_minimum(proj.rss, lo, hi, atol=1e-7, rtol=1e-7)
 
 
 #: Relative step of the central difference of the columns in the base frequency.

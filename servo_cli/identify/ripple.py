@@ -49,6 +49,7 @@ import numpy as np
 from servo_cli import _core
 from servo_cli.common.units import LINEAR, AxisUnits
 from servo_cli.identify.filters import filter_columns
+from servo_cli.identify.golden import golden_minimum
 from servo_cli.identify.models import FrictionModel
 
 MAX_GRID = 2000
@@ -187,20 +188,7 @@ def _search(scan: _Scan, grid: np.ndarray) -> float:
     values = scan.rss_grid(grid)
     i = int(np.argmin(values))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    g = (math.sqrt(5) - 1) / 2
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = scan.rss(c), scan.rss(d)
-    while b - a > 1e-7 * max(abs(b), 1.0):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = scan.rss(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = scan.rss(d)
-    return 0.5 * (a + b)
+    return golden_minimum(scan.rss, lo, hi, atol=1e-7, rtol=1e-7)
 
 
 def find_omega(model: FrictionModel, sig, k, dt, block, omega_range, sums_fn) -> float:

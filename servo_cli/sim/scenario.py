@@ -13,7 +13,7 @@ from typing import Any, Mapping
 from servo_cli import _core
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.position_force import TABLE as POSITION_FORCE_TABLE
-from servo_cli.common.position_force import PositionForceTerm, from_toml
+from servo_cli.common.position_force import PositionForceTerm, core_maps, from_toml
 from servo_cli.common.units import DEFAULT_KIND, KINDS
 
 _DEFAULT = _core.ClosedLoopParams()
@@ -208,9 +208,7 @@ def position_force_maps(terms: tuple[PositionForceTerm, ...]) -> list:
     maps = []
     for i, t in enumerate(terms):
         try:
-            maps.append(_core.PositionForceMap(float(t.period), [int(h.n) for h in t.harmonics],
-                                               [float(h.amplitude) for h in t.harmonics],
-                                               [float(h.phase) for h in t.harmonics]))
+            maps += core_maps((t,))
         except ValueError as exc:
             raise ValueError(f"invalid parameter 'position_force' (term {i + 1}): {exc}") from None
     return maps

@@ -91,19 +91,7 @@ def demo(mcu_path, host_path, exact):
           f"  -> {'bit-identical' if bit_identical else 'different'}")
     print(f"point-to-point move digest: mcu {mcu.get('digest.move')}  host {host.get('digest.move')}")
     print(f"{'value':<20} {'mcu':>16} {'host':>16} {'|diff|':>10}  tolerance")
-    for key, (kind, bound) in TOLERANCES.items():
-        if key not in mcu or key not in host:
-            problems.append(f"{key} missing")
-            continue
-        a, b = as_float(mcu[key]), as_float(host[key])
-        diff = abs(a - b)
-        limit = bound if kind == "abs" else bound * abs(b)
-        same = mcu[key] == host[key]
-        ok = same if (exact or bit_identical) else (math.isfinite(diff) and diff <= limit)
-        tol = "exact" if (exact or bit_identical) else f"{kind} {bound:g}"
-        print(f"{key:<20} {a:>16.9g} {b:>16.9g} {diff:>10.3g}  {tol}{'' if ok else '  <-- FAIL'}")
-        if not ok:
-            problems.append(f"{key}: |{a!r} - {b!r}| = {diff:g} beyond {tol}")
+    problems += compare_values(mcu, host, TOLERANCES, strict=exact or bit_identical)
     if exact and not bit_identical:
         problems.append("drive-10khz digests differ but --exact was asked")
 
@@ -111,19 +99,7 @@ def demo(mcu_path, host_path, exact):
     print(f"exported model (axis_model.hpp): map digest mcu {mcu.get('map.digest')} host {host.get('map.digest')}, "
           f"rotary digest mcu {mcu.get('rotary.digest')} host {host.get('rotary.digest')}"
           f"  -> {'bit-identical' if model_identical else 'different'}")
-    for key, (kind, bound) in MODEL_TOLERANCES.items():
-        if key not in mcu or key not in host:
-            problems.append(f"{key} missing")
-            continue
-        a, b = as_float(mcu[key]), as_float(host[key])
-        diff = abs(a - b)
-        limit = bound if kind == "abs" else bound * abs(b)
-        strict = exact or model_identical
-        ok = mcu[key] == host[key] if strict else (math.isfinite(diff) and diff <= limit)
-        tol = "exact" if strict else f"{kind} {bound:g}"
-        print(f"{key:<20} {a:>16.9g} {b:>16.9g} {diff:>10.3g}  {tol}{'' if ok else '  <-- FAIL'}")
-        if not ok:
-            problems.append(f"{key}: |{a!r} - {b!r}| = {diff:g} beyond {tol}")
+    problems += compare_values(mcu, host, MODEL_TOLERANCES, strict=exact or model_identical)
     if exact and not model_identical:
         problems.append("exported model digests differ but --exact was asked")
     for p in problems:
@@ -182,6 +158,25 @@ def libm(mcu_path, host_path):
             line += f" in double; after rounding to float {s['float_diff']} differ"
         print(line)
     return 0
+
+
+def compare_values(mcu: dict, host: dict, tolerances: dict, strict: bool) -> list[str]:
+    """Prints each value of ``tolerances`` on both sides and returns the problems: equal text when
+    ``strict``, else within the (``abs``/``rel``, bound) tolerance."""
+    problems = []
+    for key, (kind, bound) in tolerances.items():
+        if key not in mcu or key not in host:
+            problems.append(f"{key} missing")
+            continue
+        a, b = as_float(mcu[key]), as_float(host[key])
+        diff = abs(a - b)
+        limit = bound if kind == "abs" else bound * abs(b)
+        ok = mcu[key] == host[key] if strict else (math.isfinite(diff) and diff <= limit)
+        tol = "exact" if strict else f"{kind} {bound:g}"
+        print(f"{key:<20} {a:>16.9g} {b:>16.9g} {diff:>10.3g}  {tol}{'' if ok else '  <-- FAIL'}")
+        if not ok:
+            problems.append(f"{key}: |{a!r} - {b!r}| = {diff:g} beyond {tol}")
+    return problems
 
 
 def main(argv):

@@ -195,9 +195,8 @@ Summary run_isr(const Loop::Params& p) noexcept {
   return s;
 }
 
-/// Quintic point-to-point move 0 -> A in T, then back to 0 in T: + - * only.
-servo_uio::ReferencePoint<float> quintic_move(float t) noexcept {
-  constexpr float A = 0.1f, T = 1.0f;
+/// Quintic move 0 -> A in T, then back to 0 in T (+ - * only): position, velocity, acceleration.
+servo_uio::ReferencePoint<float> quintic(float t, float A, float T) noexcept {
   const bool back = t >= T;
   const float tau = (back ? t - T : t) / T;
   const float t2 = tau * tau, t3 = t2 * tau;
@@ -207,6 +206,9 @@ servo_uio::ReferencePoint<float> quintic_move(float t) noexcept {
   const float sign = back ? -1.0f : 1.0f;
   return {back ? A * (1.0f - s) : A * s, sign * A * ds, sign * A * dds};
 }
+
+/// The demo's point-to-point move: 0 -> 0.1 m in 1 s, then back.
+servo_uio::ReferencePoint<float> quintic_move(float t) noexcept { return quintic(t, 0.1f, 1.0f); }
 
 /// Run 3: a scenario whose simulated world calls no libm function whose result matters, so
 /// that the host and the MCU must agree bit for bit (the core's float `step`s use + - * /
@@ -286,17 +288,6 @@ MapSummary run_map(const axis_model::PositionForce& pf) noexcept {
   return s;
 }
 
-/// Quintic move 0 -> A in T, then back to 0 in T (+ - * only): position, velocity, acceleration.
-servo_uio::ReferencePoint<float> quintic(float t, float A, float T) noexcept {
-  const bool back = t >= T;
-  const float tau = (back ? t - T : t) / T;
-  const float t2 = tau * tau, t3 = t2 * tau;
-  const float s = t3 * (10.0f - 15.0f * tau + 6.0f * t2);
-  const float ds = 30.0f * t2 * (1.0f - 2.0f * tau + t2) / T;
-  const float dds = 60.0f * tau * (1.0f - 3.0f * tau + 2.0f * t2) / (T * T);
-  const float sign = back ? -1.0f : 1.0f;
-  return {back ? A * (1.0f - s) : A * s, sign * A * ds, sign * A * dds};
-}
 
 struct RotarySummary {
   std::uint64_t digest{0};

@@ -26,7 +26,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../../.." && pwd)
 build=${SERVO_UIO_FW_BUILD:-$root/build/firmware}
 jobs=${SERVO_UIO_JOBS:-2}
-qemu_timeout=${SERVO_UIO_QEMU_TIMEOUT:-120}
+qemu_timeout=${SERVO_UIO_QEMU_TIMEOUT:-300}  # the portable-libm image takes ~60 s alone, over 120 s on a loaded machine
 toolchain="$here/arm-none-eabi.cmake"
 py=$(command -v python3 || command -v python)
 
