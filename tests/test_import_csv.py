@@ -8,7 +8,7 @@ import pytest
 from servo_cli.cli.app import main
 from servo_cli.common.errors import ServoCliError
 from servo_cli.log import LogReader, topics
-from servo_cli.log import importers
+from servo_cli.log.importers import csv as importers  # the CSV module: its block size
 from servo_cli.log.importers import import_csv
 
 N = 400

@@ -710,13 +710,13 @@ MUTANTS += [  # issue 20: the time window (--start/--end) and the messages of an
       "                    return", "                pass", "the log read past the window's end", pytest=PY_WINDOW),
     m("window-bounds-rounding", "servo_cli/log/window.py", "lo = t0 + int(round((self.start or 0.0) * 1e9))",
       "lo = t0 + int((self.start or 0.0) * 1e9) + 1", "the start bound one nanosecond late", pytest=PY_WINDOW),
-    m("window-import-end-inclusive", "servo_cli/log/importers.py", "past = np.flatnonzero(ns[i0:] > hi)",
+    m("window-import-end-inclusive", "servo_cli/log/importers/common.py", "past = np.flatnonzero(ns[i0:] > hi)",
       "past = np.flatnonzero(ns[i0:] >= hi)", "import window: the row at end left out", pytest=PY_WINDOW),
-    m("window-import-line", "servo_cli/log/importers.py",
+    m("window-import-line", "servo_cli/log/importers/common.py",
       "checks = checks or _Checks(spec, where, select.origin, select.skipped)",
       "checks = checks or _Checks(spec, where, select.origin, 0)", "import window: an error's line ignores the rows "
       "before the window", pytest=PY_WINDOW),
-    m("window-import-origin", "servo_cli/log/importers.py",
+    m("window-import-origin", "servo_cli/log/importers/common.py",
       "checks = checks or _Checks(spec, where, select.origin, select.skipped)",
       "checks = checks or _Checks(spec, where, None, select.skipped)", "import window: the log's times from the "
       "window's first row", pytest=PY_WINDOW),
