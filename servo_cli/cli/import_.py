@@ -1,4 +1,4 @@
-"""``servo-cli import``: recorded drive data (.mat or CSV) -> this project's MCAP log."""
+"""``servo-cli import``: recorded drive data (.mat, CSV, JSON or JSON Lines) -> this project's MCAP log."""
 from __future__ import annotations
 
 import math
@@ -11,7 +11,7 @@ from servo_cli.common.redact import display, escape, redact_text
 from servo_cli.common import storage
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.parameters import check_values
-from servo_cli.log.importers import EMPS, ESTIMATOR_KEYS, import_csv, import_mat
+from servo_cli.log.importers import EMPS, ESTIMATOR_KEYS, import_csv, import_json, import_mat
 from servo_cli.common.outputs import check_output
 from servo_cli.common.model_file import read_model
 from servo_cli.cli.options import units_option, window_options
@@ -28,18 +28,29 @@ def _check_scales(position_scale, voltage_gain, encoder_resolution) -> None:
             raise ServoCliError(f"invalid parameter '{name}' ({flag}) = {value!r}: must be {rule}")
 
 
-def _check_usage(kind: str, emps: bool, names: dict, gain_var, csv_only: dict) -> None:
+#: Extensions read as JSON by --format auto.
+JSON_EXTENSIONS = (".json", ".jsonl", ".ndjson")
+
+
+def _check_usage(kind: str, emps: bool, names: dict, gain_var, csv_only: dict, records) -> None:
     """Option combinations that cannot work (exit 2)."""
     if emps and kind != "mat":
         raise click.UsageError("--emps reads the EMPS .mat file (DATA_EMPS.mat); for a CSV give the options instead")
-    if kind == "csv":
+    if records is not None and kind != "json":
+        raise click.UsageError("--records names the array of records of a JSON document (--format json)")
+    if kind in ("csv", "json"):
+        what = "CSV" if kind == "csv" else "JSON"
         if gain_var is not None:
-            raise click.UsageError("--gain-var names a .mat variable; for a CSV give --voltage-gain")
+            raise click.UsageError(f"--gain-var names a .mat variable; for a {what} file give --voltage-gain")
         missing = [f"--{role}" for role in ("time", "position", "voltage") if names[role] is None]
         if missing:
-            raise click.UsageError(f"a CSV import needs {', '.join(missing)} (the header names of the columns, or "
-                                   f"their numbers from 1)")
-    elif any(v is not None for key, v in csv_only.items() if key != "header") or csv_only["header"] is False:
+            which = "header names of the columns" if kind == "csv" else "records' keys, dotted for nested objects"
+            raise click.UsageError(f"a {what} import needs {', '.join(missing)} (the {which}, or their numbers from 1)")
+    if kind == "json":
+        if any(csv_only[key] is not None for key in ("delimiter", "skip_rows")) or csv_only["header"] is False:
+            raise click.UsageError("--delimiter, --skip-rows and --no-header apply to CSV files only")
+    elif kind == "mat" and (any(v is not None for key, v in csv_only.items() if key != "header")
+                            or csv_only["header"] is False):
         raise click.UsageError("--delimiter, --skip-rows, --time-scale and --no-header apply to CSV files only")
 
 
@@ -95,6 +106,10 @@ Examples:
       --voltage u_V --a -123 --b 0.69 -o run.mcap
   servo-cli import scope.csv --time Time --position Position --voltage Voltage -o scope.mcap
       (a drive-scope export: "Time;Position;Voltage", a units row "[ms];[mm];[V]", "0,125")
+  servo-cli import run.json --records data.samples --time t --position drive.pos --voltage drive.u \\
+      -o run.mcap
+      (a JSON document {"data": {"samples": [{"t": 0.0, "drive": {"pos": ..., "u": ...}}, ...]}})
+  servo-cli import run.jsonl --time t --position x --voltage u -o run.mcap   (JSON Lines)
   servo-cli import joint.csv --no-header --time 1 --position 2 --voltage 14 --voltage-gain 10 \\
       --units rotary -o joint.mcap
       (no header row: columns by number from 1; a motor current [A] times 10 N m/A is the torque)
@@ -104,6 +119,10 @@ The log has one topic, /drive (servo_uio/msg/DriveSample): position [m] = the re
 position x --position-scale; voltage = the recorded input as recorded (the plant input is
 --voltage-gain x voltage; the gain is kept in the metadata); encoder_counts = 0 unless
 --counts or --encoder-resolution is given. log_time = round((t - t0) 1e9) ns.
+JSON: a document holding an array of records (--records KEY, dotted for nested keys; default a
+top-level array or the only array of objects in it), or JSON Lines (one object per line: .jsonl,
+.ndjson, or detected); the columns are the records' keys (nested objects: dotted paths); the
+time in s (or --time-scale); an error names the record (FILE:LINE, or FILE: KEY[i]).
 .mat files (MATLAB v4-v7, needs scipy) default to the EMPS names t, qm, vir and the gain
 variable gtau; CSV files need --time, --position and --voltage (header names, or column numbers
 from 1; --no-header: a file without a header row, numbers only).
@@ -121,8 +140,11 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.argument("file", type=click.Path(dir_okay=False), callback=_existing_source)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True, help="MCAP log to write.")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-@click.option("--format", "kind", type=click.Choice(["auto", "mat", "csv"]), default="auto", show_default=True,
-              help="Input format (auto: .mat is MATLAB, anything else CSV).")
+@click.option("--format", "kind", type=click.Choice(["auto", "mat", "csv", "json"]), default="auto", show_default=True,
+              help="Input format (auto: .mat is MATLAB, .json/.jsonl/.ndjson JSON, anything else CSV).")
+@click.option("--records", default=None,
+              help="JSON: the key of the array of records (dotted for nested keys, e.g. data.samples; default: a "
+                   "top-level array, or the only array of objects in the document).")
 @click.option("--emps", is_flag=True, help="EMPS benchmark preset (names, published parameters, attribution).")
 @click.option("--time", "time_name", default=None, help="Time variable/column (name or number from 1) [s] "
                                                         "(.mat default: t).")
@@ -145,7 +167,8 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.option("--skip-rows", type=int, default=None,
               help="CSV: lines to skip after the header (default: a units row is detected and skipped).")
 @click.option("--time-scale", type=float, default=None,
-              help="CSV: seconds per unit of the time column (default: from the units row: s, ms, us, ns; else 1).")
+              help="CSV, JSON: seconds per unit of the time column (CSV default: from the units row: s, ms, us, ns; "
+                   "else 1).")
 @click.option("--attribution", default=None, help="Where the data comes from (kept in the metadata).")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
               help="Model file (servo-cli identify -o): a and b from its [plant] table (--a/--b override).")
@@ -153,15 +176,16 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @units_option(help="Axis kind written to the log's axis_units metadata: linear (m, N; the default) or rotary "
                    "(rad, N m).")
 @_parameter_options
-def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name, no_header,
+def import_command(file, output, force, kind, records, emps, time_name, position_name, voltage_name, counts_name, no_header,
                    gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, skip_rows, time_scale,
                    attribution, model_path, start, end, units, **params):
-    """Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for replay."""
+    """Convert a recorded run (.mat, CSV or JSON: time, position, voltage) into an MCAP log for replay."""
     if kind == "auto":
-        kind = "mat" if file.lower().endswith(".mat") else "csv"
+        lower = file.lower()
+        kind = "mat" if lower.endswith(".mat") else ("json" if lower.endswith(JSON_EXTENSIONS) else "csv")
     names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name}
     csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale, "header": not no_header}
-    _check_usage(kind, emps, names, gain_var, csv_only)
+    _check_usage(kind, emps, names, gain_var, csv_only, records)
     params.update(_model_plant(model_path, params))
     check_values(params)  # the rules replay applies; those on the sample time once it is read
     _check_scales(position_scale, voltage_gain, encoder_resolution)
@@ -184,6 +208,13 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
         if gain_var is not None:
             options["gain_var"] = None if gain_var.lower() == "none" else gain_var
         result = _in_context(file, import_mat, file, output, **options)
+    elif kind == "json":
+        options.update({f"{role}_column": name for role, name in names.items() if name is not None})
+        if time_scale is not None:
+            options["time_scale"] = time_scale
+        if records is not None:
+            options["records"] = records
+        result = _in_context(file, import_json, file, output, **options)
     else:
         options.update({f"{role}_column": name for role, name in names.items() if name is not None})
         options.update({key: value for key, value in csv_only.items() if value is not None})

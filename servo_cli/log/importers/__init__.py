@@ -15,6 +15,7 @@ from __future__ import annotations
 from servo_cli.log.importers.common import (EMPS, EMPS_ATTRIBUTION, EMPS_PUBLISHED, ESTIMATOR_KEYS, ImportResult,
                                             check_parameters, import_arrays, import_metadata, sample_time_of)
 from servo_cli.log.importers.csv import CSV_BLOCK_SIZE, TIME_UNITS, import_csv
+from servo_cli.log.importers.json import import_json, is_json_lines
 from servo_cli.log.importers.mat import import_mat
 
 __all__ = [
@@ -28,7 +29,9 @@ __all__ = [
     "check_parameters",
     "import_arrays",
     "import_csv",
+    "import_json",
     "import_mat",
     "import_metadata",
+    "is_json_lines",
     "sample_time_of",
 ]

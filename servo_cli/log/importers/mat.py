@@ -7,6 +7,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.log.csv_columns import listed
 from servo_cli.log.importers.common import ImportResult, _local_source, _parameter, import_arrays
 from servo_cli.log.window import TimeWindow
 
@@ -46,7 +47,7 @@ def _mat_variable(data: Mapping[str, np.ndarray], path: str, name: str, what: st
     if name not in data:
         have = sorted(k for k in data if not k.startswith("__"))
         raise ServoCliError(
-            f"{path}: no {what} variable {name!r} (variables: {', '.join(have) or 'none'})"
+            f"{path}: no {what} variable {name!r} (variables: {listed(have, quote=False)})"
         )
     value = data[name]
     if value.dtype.kind in "OVSU":
@@ -103,7 +104,7 @@ def import_mat(
         if gain_var not in data:
             have = sorted(k for k in data if not k.startswith("__"))
             raise ServoCliError(
-                f"{src}: no voltage gain variable {gain_var!r} (variables: {', '.join(have) or 'none'}); "
+                f"{src}: no voltage gain variable {gain_var!r} (variables: {listed(have, quote=False)}); "
                 "give the gain explicitly (--voltage-gain), or another variable (--gain-var)"
             )
         g = _mat_variable(data, src, gain_var, "voltage gain")
