@@ -35,7 +35,9 @@ Examples:
 
 \b
 Logs written by servo-cli need no options: topics and parameters come from the log's metadata;
-the options override them. Output by extension: .mcap, .csv (time, log_time_ns, one column
+the options override them. k: --k, else the log's metadata k, else chosen from the log by
+identify's rule (its sample time, encoder resolution and position noise; the summary says
+which and why: "k chosen from the log: ...", --json k_choice; docs/replay.md). Output by extension: .mcap, .csv (time, log_time_ns, one column
 per estimator) or .parquet (the same, plus truth and errors when the log has the true F).
 Logs and outputs may be URLs (s3://, gs://, az://, http(s)://, file://; pip install
 "servo-uio[cloud]" for S3), globs included: 's3://bucket/runs/2026-*/*.mcap'.
@@ -77,7 +79,8 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
                    "explain (docs/replay.md, needs --model; the true F is then not scored).")
 @click.option("--a", "a", type=float, default=None, help="Plant a [N s/m].")
 @click.option("--b", "b", type=float, default=None, help="Plant b, the moving mass [kg].")
-@click.option("--k", "k", type=float, default=None, help="UIO filter constant [s].")
+@click.option("--k", "k", type=float, default=None,
+              help="UIO filter constant [s] (default: the log's metadata k, else chosen from the log).")
 @click.option("--p", "p", type=float, default=None, help="ESO pole [rad/s].")
 @click.option("--L", "L", type=float, default=None, help="NDO gain [1/s].")
 @click.option("--sigma", "sigma", type=float, default=None, help="SMO switching gain [N].")
@@ -136,6 +139,8 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         click.echo(f"{display(log)}: assumed {_assumed(result.assumed)} (docs/replay.md: defaults)", err=True)
     if result.non_finite:
         click.echo(f"warning: {escape(result.non_finite_message())}", err=True)
+    for text in (result.k_choice or {}).get("warnings", ()):
+        click.echo(f"warning: {display(log)}: {escape(text)}", err=True)
     if as_json:
         click.echo(strict_json.dumps(result.as_dict()))
         return
@@ -151,6 +156,8 @@ def _print_result(result, t_min: float) -> None:
                    f"{w['first']:.6g} s)")
     click.echo(f"position {escape(result.position)}, voltage {escape(result.voltage)}")
     click.echo(f"estimators {', '.join(result.estimators)} (UIO from the {result.uio_form})")
+    if result.k_choice is not None:
+        click.echo(_k_line(result.k_choice))
     if result.compensated_model:
         click.echo(f"compensated model {escape(str(result.model_file))}: the estimates are the residual F - F_model "
                    f"(friction {result.model_force['friction']}, {result.model_force['position_force_terms']} position "
@@ -196,6 +203,12 @@ def _print_tables(result, t_min: float) -> None:
         click.echo(f"{'estimator':<10} {f'rms(F-F_hat) [{f}]':>18} {f'max|F-F_hat| [{f}]':>18}")
         for name, m in result.metrics.items():
             click.echo(f"{name:<10} {m['rms']:>18.4f} {m['max']:>18.4f}")
+
+
+def _k_line(choice: dict) -> str:
+    """Which k, from where and why (docs/replay.md, "k from the log")."""
+    where = {"option": "given", "metadata": "from the log's metadata", "log": "chosen from the log"}
+    return f"k {where.get(choice['source'], choice['source'])}: {escape(choice['reason'])}"
 
 
 def _assumed(assumed: dict) -> str:

@@ -37,14 +37,15 @@ import numpy as np
 
 from servo_cli import _core
 from servo_cli.identify.models import FrictionModel
-from servo_cli.replay.timing import REGULAR_TOLERANCE
+from servo_cli.replay.choose_k import WARMUP_K
+from servo_cli.replay.timing import REGULAR_TOLERANCE, regular_or_intervals  # noqa: F401 (identify's users import it here)
 
 #: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt).
 LOOKAHEAD = 2
 #: The velocity estimate's filter constant, in sample times (LOOKAHEAD / 2 of them).
 VELOCITY_K_SAMPLES = LOOKAHEAD // 2
-#: A segment's first WARMUP_K * k seconds are not used (filters settling).
-WARMUP_K = 8.0
+#: A segment's first WARMUP_K * k seconds are not used (filters settling): the constant of
+#: :mod:`servo_cli.replay.choose_k` (which weighs the same filters).
 #: A filtered sample is used when at most this share of its weight comes from low-speed input.
 MAX_LOW_WEIGHT = 0.1
 
@@ -161,15 +162,6 @@ class SignalFilters:
         """None (the fixed-dt path) when every interval is within REGULAR_TOLERANCE of dt,
         else the intervals themselves (the per-interval path)."""
         return regular_or_intervals(d, self.dt)
-
-
-def regular_or_intervals(d: np.ndarray, dt: float) -> np.ndarray | None:
-    """The timing rule of the replay for the intervals ``d`` [s]: None when every one is within
-    ``REGULAR_TOLERANCE`` of ``dt`` (the fixed-dt coefficients serve), else ``d``."""
-    if not len(d):
-        return None
-    lo, hi = float(np.min(d)) / dt, float(np.max(d)) / dt
-    return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE else np.ascontiguousarray(d)
 
 
 _GL_NODES = np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])

@@ -34,7 +34,7 @@ from servo_cli.identify import position_force as pf_mod
 from servo_cli.identify import uncertainty
 from servo_cli.identify import min_speed as min_speed_mod
 from servo_cli.common.position_force import MAX_TERMS
-from servo_cli.identify.choose_k import HEAD_SAMPLES, KChoice, choose_k
+from servo_cli.replay.choose_k import HEAD_SAMPLES, KChoice, choose_k
 from servo_cli.common.units import AxisUnits, LINEAR, units_of_metadata
 from servo_cli.identify.uncertainty import REFIT_SAMPLES, STRICT_SPEED_FACTOR, STRICT_WEIGHT_DIVISOR
 from servo_cli.log.position_noise import stated_resolution
@@ -225,7 +225,7 @@ class _Reader:
 
     The filters start once the sample time and ``k`` are known: the log's ``sample_time``
     metadata or the replay's probe (:func:`servo_cli.replay.timing.probe_dt`), and ``--k`` or
-    :func:`.choose_k.choose_k` on the first HEAD_SAMPLES samples (held until then). With
+    :func:`servo_cli.replay.choose_k.choose_k` on the first HEAD_SAMPLES samples (held until then). With
     ``variants``, the refits of :mod:`.uncertainty` are summed in the same pass: the stricter
     selection (``sums_strict``, the same filters), every filter at ``2 k`` and the velocity
     estimate at ``k_v = 2 dt`` (``refits``).

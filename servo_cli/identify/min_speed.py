@@ -2,7 +2,7 @@
 
 The friction models are invalid near zero velocity (stiction, presliding, the dwell of a
 reversal), and there ``sign(v)`` of the velocity estimate is decided by its noise. The default
-threshold is derived from the log's head (the samples :mod:`.choose_k` weighs), with no
+threshold is derived from the log's head (the samples :mod:`servo_cli.replay.choose_k` weighs), with no
 constant in m/s, so a rotary axis in rad/s (or a log in mm) gets the same selection as a
 linear one in m/s:
 

@@ -22,7 +22,7 @@ On a log longer than :data:`REFIT_SAMPLES` samples the refits take its first
 ``REFIT_SAMPLES`` and are compared with the fit of the same samples (the time of a long log's
 identification stays about that of one fit).
 
-- **noise** (``b`` only): the predicted bias ``beta |b|`` of :mod:`.choose_k` (the position
+- **noise** (``b`` only): the predicted bias ``beta |b|`` of :mod:`servo_cli.replay.choose_k` (the position
   noise's errors in variables at the chosen ``k``), a stated bound.
 
 The systematic part of each parameter is the sum of its sources' bounds (not their root sum of

@@ -37,6 +37,12 @@ def apply_defaults(params: dict, estimators: Sequence[str]) -> dict[str, float]:
     return assumed
 
 
+def needs_k(params: dict, estimators: Sequence[str]) -> bool:
+    """Whether ``k`` is wanted: by the UIO, or as the default of ``p``, ``L`` or ``smo_k``."""
+    return "uio" in estimators or any(est in estimators and params.get(key) is None
+                                      for key, est in (("p", "eso"), ("L", "ndo"), ("smo_k", "smo")))
+
+
 def check_required(params: dict, estimators: Sequence[str], path: str, *, sigma_derivable: bool) -> None:
     """Raises for a parameter an estimator needs and nothing gives, naming the option."""
     for est in estimators:

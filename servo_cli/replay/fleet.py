@@ -52,6 +52,7 @@ def summary_row(result: Mapping[str, Any]) -> dict[str, Any]:
         row[key] = result.get(key)
     for name, value in (result.get("parameters") or {}).items():
         row[f"param_{name}"] = value
+    row["k_source"] = (result.get("k_choice") or {}).get("source")  # option, metadata or log (chosen)
     for name, stats in (result.get("estimate_stats") or {}).items():
         for stat in ("mean", "rms", "min", "max"):
             row[f"{name}_{stat}"] = stats[stat]

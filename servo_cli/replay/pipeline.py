@@ -24,6 +24,10 @@ Intervals off dt by more than 10 % are counted and reported. Bad samples (non-fi
 absurd values, timestamps that do not advance) follow the policy of :class:`_Run`, the same as
 the C++ ``Guarded`` (sample_guard.hpp).
 
+``k``: ``--k``, else the log's metadata ``k``, else chosen from the log's head by identify's rule
+(:mod:`.choose_k`: the sample time, the encoder resolution, the measured position noise); the
+result says which and why (``k_choice``).
+
 Defaults (:mod:`.chain`): with ``k`` given, ``p = L = 1/k`` and ``smo_k = k`` where missing,
 and ``sigma`` = 1.5 max |F_hat| of a first UIO pass; the result lists them (``assumed``).
 """
@@ -45,8 +49,10 @@ from servo_cli.sim.metrics import sum_of_squares, worse
 from servo_cli.replay.decoder import field_path_factory
 from servo_cli.log import LogReader, topics
 from servo_cli.log.window import TimeWindow
+from servo_cli.log.position_noise import stated_resolution
 from servo_cli.replay.chain import (ESTIMATORS, EstimatorChain, apply_defaults, check_required, make_estimators,
-                                    sigma_from_estimate)
+                                    needs_k, sigma_from_estimate)
+from servo_cli.replay.choose_k import HEAD_SAMPLES, choose_k, head_segments
 from servo_cli.replay.output import open_output, replay_metadata
 from servo_cli.replay.signals import (SignalRef, meta_float, paths_by_topic, resolve_parameters, resolve_scales,
                                       resolve_signals)
@@ -155,6 +161,9 @@ class ReplayResult:
     non_finite: dict[str, int] = field(default_factory=dict)
     #: The axis units (the log's axis_units metadata or --units): the estimates in N or N m.
     units: AxisUnits = LINEAR
+    #: Where k came from and why: {"k", "source": "option" | "metadata" | "log", "reason", ...}
+    #: (:func:`_k_choice`); None when no estimator needs k.
+    k_choice: dict | None = None
 
     def non_finite_message(self) -> str | None:
         """One line naming the estimators whose estimates are not finite, else None."""
@@ -187,6 +196,7 @@ class ReplayResult:
             "window": self.window,
             "units": self.units.as_dict(),
             "compensated_model": self.compensated_model,
+            "k_choice": self.k_choice,
         }
         if self.compensated_model:
             out["model_file"] = self.model_file
@@ -208,23 +218,85 @@ class ReplayResult:
 # ------------------------------------------------------------------------------------------
 # Resolving options against the log's metadata (:mod:`.signals`, :mod:`.chain`)
 
-def resolve(reader: LogReader, options: ReplayOptions, *, sigma_derivable: bool = False
+def resolve(reader: LogReader, options: ReplayOptions, *, sigma_derivable: bool = False, k_choosable: bool = False
             ) -> tuple[SignalRef, SignalRef, SignalRef | None, dict]:
     """Topics, scales and parameters from the options, else the log's metadata, else the
-    documented defaults (``res["assumed"]``); a required parameter missing is an error."""
+    documented defaults (``res["assumed"]``); a required parameter missing is an error.
+
+    ``k_choosable``: a ``k`` that neither gives is left to be chosen from the log
+    (``res["choose_k"]``; :func:`_k_choice`), its defaults (p, L, smo_k) filled then."""
     path = reader.path
     meta = reader.metadata.get(topics.METADATA_NAME, {})
     position, voltage, truth = resolve_signals(reader, options, meta)
     scale, gain = resolve_scales(options, meta, path)
     params = resolve_parameters(options, meta, path)
-    assumed = apply_defaults(params, options.estimators)
-    check_required(params, options.estimators, path, sigma_derivable=sigma_derivable)
+    k_source = "option" if options.parameters.k is not None else ("metadata" if params.get("k") is not None else None)
+    choose = k_choosable and k_source is None and needs_k(params, options.estimators)
+    if choose:  # what else is missing is an error now, before the log is read
+        pending = dict(params, k=1.0)
+        apply_defaults(pending, options.estimators)
+        check_required(pending, options.estimators, path, sigma_derivable=sigma_derivable)
+        assumed: dict[str, float] = {}
+    else:
+        assumed = apply_defaults(params, options.estimators)
+        check_required(params, options.estimators, path, sigma_derivable=sigma_derivable)
     try:
         units = units_of_metadata(meta, options.units)
     except ServoCliError as exc:
         raise ServoCliError(f"{path}: {exc}") from None
     return position, voltage, truth, {"scale": scale, "gain": gain, "params": params, "assumed": assumed,
-                                      "sample_time": meta_float(meta, "sample_time", path), "units": units}
+                                      "sample_time": meta_float(meta, "sample_time", path), "units": units,
+                                      "k_source": k_source, "choose_k": choose, "meta": meta}
+
+
+#: What beta weighs in replay's reason (:func:`.choose_k.choose_k`'s ``subject``).
+K_SUBJECT = "share of position noise in the variance of s^2 H x (the UIO's b x'' term, H = 1/(ks+1)^2)"
+
+
+def _k_choice(reader: LogReader, options: ReplayOptions, res: dict, position: SignalRef, voltage: SignalRef,
+              dt: float, tol_ns: int) -> dict | None:
+    """Where ``k`` comes from, and why: ``--k``, else the log's metadata, else (``res["choose_k"]``)
+    chosen from the log's first HEAD_SAMPLES paired samples (within the window) by
+    :func:`.choose_k.choose_k`, which then sets ``res["params"]["k"]`` and its defaults. A
+    model file's ``[identification] k`` is not used (docs/replay.md, "k from the log")."""
+    params = res["params"]
+    if not res["choose_k"]:
+        if params.get("k") is None:
+            return None
+        why = "--k" if res["k_source"] == "option" else "the log's metadata"
+        return {"k": params["k"], "source": res["k_source"], "reason": f"k = {params['k'] * 1e3:.4g} ms ({why})"}
+    ts, xs, us, n = [], [], [], 0
+    blocks = _PairedBlocks(reader, position, voltage, None, tol_ns, options.window)
+    for t, x, u, _ in blocks:
+        ts.append(t)
+        xs.append(x * res["scale"])
+        us.append(u)
+        n += len(t)
+        if n >= HEAD_SAMPLES:
+            break
+    if not ts:
+        raise ServoCliError(f"{reader.path}: no paired position and voltage samples to choose k from: give --k")
+    t, x, u = np.concatenate(ts)[:HEAD_SAMPLES], np.concatenate(xs)[:HEAD_SAMPLES], np.concatenate(us)[:HEAD_SAMPLES]
+    segments = head_segments(t, x, np.isfinite(x) & np.isfinite(u), dt)
+    meta = res["meta"]
+    resolution = stated_resolution(meta)
+    if resolution is not None and options.position_scale is not None:  # stated in the log's units
+        try:
+            resolution *= options.position_scale / float(meta.get("position_scale", 1.0))
+        except (TypeError, ValueError, ZeroDivisionError):
+            resolution = None
+    duration = max(reader.end_time - reader.start_time, 0) * 1e-9
+    if options.window is not None:
+        duration = max(min(duration, options.window.end if options.window.end is not None else math.inf)
+                       - (options.window.start or 0.0), 0.0)
+    choice = choose_k(segments, dt, duration, None, resolution, res["units"].position, subject=K_SUBJECT)
+    params["k"] = choice.k
+    res["assumed"].update(apply_defaults(params, options.estimators))
+    out = choice.as_dict()
+    out["noise_share"] = out.pop("predicted_bias_b")
+    out["noise_share_bound"] = out.pop("bias_bound")
+    out["warnings"] = list(choice.warnings)
+    return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -527,6 +599,7 @@ class _Setup:
     blocks: "_PairedBlocks"
     options: ReplayOptions
     units: AxisUnits = LINEAR
+    k_choice: dict | None = None
 
     def summary(self) -> dict:
         return {"estimators": list(self.options.estimators), "uio_form": self.options.uio_form, "dt": self.probe.dt,
@@ -542,7 +615,7 @@ class _Setup:
 def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
     """Signals, parameters (with defaults), the sample time and its limits, the chain."""
     derive_sigma = "smo" in options.estimators and options.parameters.sigma is None
-    position, voltage, truth, res = resolve(reader, options, sigma_derivable=derive_sigma)
+    position, voltage, truth, res = resolve(reader, options, sigma_derivable=derive_sigma, k_choosable=True)
     if options.compensate_model:  # the estimates are a residual, not F: nothing to score against the true F
         truth = None
     paths.update(paths_by_topic(position, voltage, truth))
@@ -553,6 +626,8 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
         times = (b[position.topic]["log_time"] for b in
                  reader.iter_blocks([position.topic], {position.topic: [position.path]}))
         probe = probe_dt(times, reader.path, position.topic)
+    tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * probe.dt
+    k_choice = _k_choice(reader, options, res, position, voltage, probe.dt, int(round(tol * 1e9)))
     per_interval_only = check_limits(options.estimators, params, probe, reader.path)
     if params.get("sigma") is None and "smo" in options.estimators:
         params["sigma"] = assumed["sigma"] = _first_uio_pass(reader.path, options, params)
@@ -561,10 +636,9 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
     compensation = (model_force(options.model, options.model_file or "--model") if options.compensate_model
                     else None)
     chain = EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), probe.dt, compensation)
-    tol = options.pair_tolerance if options.pair_tolerance is not None else 0.25 * probe.dt
     blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)), options.window)
     return _Setup(position, voltage, truth, res["scale"], res["gain"], params, assumed, probe, per_interval_only,
-                  chain, blocks, options, res["units"])
+                  chain, blocks, options, res["units"], k_choice)
 
 
 def _stream(reader, blocks, run, sinks, writer, keep, on_progress) -> None:
@@ -643,6 +717,7 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         window=_window(options, run),
         non_finite=dict(run.non_finite),
         units=setup.units,
+        k_choice=setup.k_choice,
         compensated_model=options.compensate_model,
         model_file=options.model_file if options.compensate_model else None,
         model_force=setup.chain.model_force.describe() if setup.chain.model_force is not None else None,

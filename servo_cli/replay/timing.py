@@ -120,3 +120,12 @@ def split_long_intervals(x, v, u, d, x0: float, v0: float, limit: float):
     take = ends - 1
     xs[take], vs[take] = x, v
     return xs, vs, u[idx], (d / m)[idx], take
+
+
+def regular_or_intervals(d: np.ndarray, dt: float) -> np.ndarray | None:
+    """The timing rule of the replay for the intervals ``d`` [s]: None when every one is within
+    ``REGULAR_TOLERANCE`` of ``dt`` (the fixed-dt coefficients serve), else ``d``."""
+    if not len(d):
+        return None
+    lo, hi = float(np.min(d)) / dt, float(np.max(d)) / dt
+    return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE else np.ascontiguousarray(d)

@@ -11,7 +11,7 @@ import pytest
 from scipy.signal import cont2discrete, lfilter
 
 import exact_axis as ea
-from servo_cli.identify import choose_k as ck
+from servo_cli.replay import choose_k as ck
 from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.log import position_noise as pn
 

@@ -689,7 +689,7 @@ MUTANTS += [
     m("noise-lattice-share", P, "LATTICE_SHARE = 0.99", "LATTICE_SHARE = 0.996", "lattice needs 99.6 % of samples",
       pytest=PY_K),
 ]
-P = "servo_cli/identify/choose_k.py"
+P = "servo_cli/replay/choose_k.py"
 MUTANTS += [
     m("choosek-first-meeting", P, "        if math.isfinite(beta) and beta <= BIAS_BOUND:",
       "        if math.isfinite(beta) and beta <= 2 * BIAS_BOUND:", "k chosen at twice the bias bound", pytest=PY_K),

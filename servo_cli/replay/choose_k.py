@@ -1,4 +1,11 @@
-"""The identification's filter constant ``k`` from the log, when ``--k`` is not given.
+"""The filter constant ``k`` from the log, when ``--k`` is not given: identify's (the
+identification filters') and replay's (the UIO's), by one rule.
+
+It lives in the replay stage, below identify, so that both use it (docs/architecture.md).
+For replay the rule weighs the same signal: the position-form UIO's estimate holds
+``b s^2 H x`` with the same ``H = 1/(ks+1)^2`` (its double-pole chains), so ``beta(k)`` is the
+share of that term's variance that is position noise (:func:`head_segments` cuts the log's head
+into segments; docs/replay.md, "k from the log").
 
 ``k`` trades the noise on the acceleration column against bandwidth. The column is
 ``acc = s^2 H x`` with ``H = 1/(ks+1)^2``: white position noise of standard deviation sigma
@@ -27,8 +34,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from servo_cli import _core
-from servo_cli.identify.filters import WARMUP_K, regular_or_intervals
 from servo_cli.log.position_noise import PositionNoise, measure
+from servo_cli.replay.timing import GAP_THRESHOLD, regular_or_intervals
+
+#: A segment's first WARMUP_K * k seconds are not used (filters settling; identify.filters'
+#: identification filters use the same warm-up and import it from here).
+WARMUP_K = 8.0
 
 #: The largest predicted relative bias of b from position noise that the chosen k allows.
 BIAS_BOUND = 2e-3
@@ -112,11 +123,16 @@ def predicted_bias(noise: PositionNoise, segments, k: float, dt: float) -> float
     return var_noise / signal if signal > 0 else math.inf
 
 
+#: What beta is called in the reasons (identify's wording; replay passes its own).
+BIAS_SUBJECT = "predicted bias of b from the position noise"
+
+
 def choose_k(segments: list[tuple[np.ndarray, np.ndarray]], dt: float, duration: float, k_option: float | None,
-             resolution: float | None = None, unit: str = "m") -> KChoice:
+             resolution: float | None = None, unit: str = "m", subject: str = BIAS_SUBJECT) -> KChoice:
     """The filter constant: ``k_option`` when given (with its predicted bias), else chosen from
     the head ``segments`` (``(time [s], position)`` per segment without gaps) of a log of
-    ``duration`` seconds; ``resolution``: the log's stated encoder resolution (None: found)."""
+    ``duration`` seconds; ``resolution``: the log's stated encoder resolution (None: found);
+    ``subject``: what ``beta`` is called in the reason."""
     longest = max(segments, key=lambda s: len(s[1])) if segments else (np.empty(0), np.empty(0))
     t_n, x_n = longest[0][:NOISE_SAMPLES], longest[1][:NOISE_SAMPLES]
     noise = measure(t_n, x_n, resolution, "metadata" if resolution is not None else "samples") \
@@ -142,8 +158,8 @@ def choose_k(segments: list[tuple[np.ndarray, np.ndarray]], dt: float, duration:
         beta = predicted_bias(noise, segments, k, dt)
         candidates.append((k, beta))
         if math.isfinite(beta) and beta <= BIAS_BOUND:
-            reason = (f"k = {_ms(k)}: the smallest of {K_START:g} dt x 2^(j/{K_STEPS_PER_OCTAVE}) whose predicted "
-                      f"bias of b from the position noise is <= {100 * BIAS_BOUND:g} % ({noise.describe(unit)}; "
+            reason = (f"k = {_ms(k)}: the smallest of {K_START:g} dt x 2^(j/{K_STEPS_PER_OCTAVE}) whose {subject} "
+                      f"is <= {100 * BIAS_BOUND:g} % ({noise.describe(unit)}; "
                       f"predicted {100 * beta:.2g} %)")
             return KChoice(k, "log", beta, noise, reason, candidates=candidates)
         j += 1
@@ -152,7 +168,7 @@ def choose_k(segments: list[tuple[np.ndarray, np.ndarray]], dt: float, duration:
         return KChoice(k_min, "log", math.nan, noise, f"k = {_ms(k_min)} = {K_START:g} dt (the noise could not be "
                        f"weighed: too few samples)", candidates=candidates)
     k, beta = min(finite, key=lambda c: c[1])
-    reason = (f"k = {_ms(k)}: the candidate with the smallest predicted bias of b from the position noise "
+    reason = (f"k = {_ms(k)}: the candidate with the smallest {subject} "
               f"({noise.describe(unit)}); none up to {_ms(k_max)} (the log's length allows no larger k) meets "
               f"{100 * BIAS_BOUND:g} %")
     return KChoice(k, "log", beta, noise, reason, warnings=[_bias_warning(beta, k, noise, unit)], candidates=candidates)
@@ -166,3 +182,19 @@ def _bias_warning(beta: float, k: float, noise: PositionNoise, unit: str) -> str
 
 def _ms(k: float) -> str:
     return f"{k * 1e3:.4g} ms"
+
+
+def head_segments(t_ns: np.ndarray, x: np.ndarray, good: np.ndarray, dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The good samples of a log's head (``t_ns`` [ns], position ``x``, ``good``: finite and
+    usable) as segments without gaps (an interval over GAP_THRESHOLD dt) or bad samples, of at
+    least 16 samples: ``(time [s] from the first sample, position)`` each, as identify cuts them."""
+    if not len(t_ns):
+        return []
+    t_ns = np.asarray(t_ns, np.int64)
+    cut = np.r_[True, np.diff(t_ns) > GAP_THRESHOLD * dt * 1e9] | ~good | np.r_[False, ~good[:-1]]
+    edges = list(np.flatnonzero(cut)) + [len(t_ns)]
+    out = []
+    for s0, s1 in zip(edges[:-1], edges[1:]):
+        if s1 - s0 >= 16 and good[s0:s1].all():
+            out.append(((t_ns[s0:s1] - t_ns[0]) * 1e-9, np.asarray(x[s0:s1], np.float64)))
+    return out
