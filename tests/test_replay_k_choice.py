@@ -113,3 +113,18 @@ def test_no_k_needed_no_choice(foreign, capsys):
     folder, path, model, _ = foreign
     d, _ = _replay_json(capsys, path, "--model", model, "--estimator", "eso", "--p", "200")
     assert d["k_choice"] is None and "k" not in d["parameters"]
+
+
+def test_a_short_log_warns_that_no_k_meets_the_bound(foreign, capsys):
+    """0.4 s: the largest k leaving 8 blocks of 50 k is 1 ms = 10 dt, whose noise share is above
+    the bound (the scipy re-derivation): chosen, with a warning saying so."""
+    folder, path, model, run = foreign
+    short = folder / "short.mcap"
+    n = 4000
+    import_arrays(run.time[:n], run.position[:n], run.voltage[:n], short)
+    assert _noise_share(run.position[:n], 10 * DT) > BOUND
+    d, err = _replay_json(capsys, short, "--model", model, "--estimator", "uio")
+    c = d["k_choice"]
+    assert c["source"] == "log" and c["k"] == pytest.approx(10 * DT) and c["noise_share"] > BOUND
+    assert len(c["warnings"]) == 1 and "give --k" in c["warnings"][0]
+    assert f"warning: {short}: the position noise" in err

@@ -295,7 +295,12 @@ def _k_choice(reader: LogReader, options: ReplayOptions, res: dict, position: Si
     out = choice.as_dict()
     out["noise_share"] = out.pop("predicted_bias_b")
     out["noise_share_bound"] = out.pop("bias_bound")
-    out["warnings"] = list(choice.warnings)
+    out["warnings"] = []
+    if choice.warnings and choice.noise is not None:  # identify's wording is about b: replay's own
+        share = "all" if choice.bias == math.inf else f"{100 * choice.bias:.2g} %"
+        out["warnings"].append(f"the position noise ({choice.noise.describe(res['units'].position)}) is {share} of "
+                               f"the variance of the UIO's b x'' term at the chosen k = {choice.k * 1e3:.4g} ms (bound "
+                               f"{100 * out['noise_share_bound']:g} %; the log's length allows no larger k); give --k")
     return out
 
 
