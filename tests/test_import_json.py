@@ -192,5 +192,7 @@ def test_cli_json(tmp_path, capsys):
                  "--voltage", "drive.u", "-o", str(tmp_path / "b.mcap")])
     err = capsys.readouterr().err
     assert code != 0 and "--records 'data' is a JSON dict, not an array of records" in err
-    code = main(["import", str(tmp_path / "x.csv"), "--records", "a", "-o", str(tmp_path / "c.mcap")])
-    assert code == 2
+    (tmp_path / "x.csv").write_text("t,x,u\n0,0,0\n")
+    code = main(["import", str(tmp_path / "x.csv"), "--records", "a", "--time", "t", "--position", "x", "--voltage",
+                 "u", "-o", str(tmp_path / "c.mcap")])
+    assert code == 2 and "--records names the array of records of a JSON document" in capsys.readouterr().err
