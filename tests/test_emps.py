@@ -121,6 +121,35 @@ def test_shipped_log_metadata(emps_log):
     assert "Janot" in meta["attribution"] and "Apache" in meta["attribution"]
 
 
+def test_shipped_log_holds_the_reference_and_the_loop_gains():
+    """The drive's P-P loop of the .mat file: its reference qg on /reference (same times as
+    /drive, as recorded) and kp, kv in the metadata (read from the file: 160.18, 243.45)."""
+    import scipy.io as scipy_io
+
+    mat = scipy_io.loadmat(DATA)
+    with LogReader(LOG) as reader:
+        meta = reader.metadata[topics.METADATA_NAME]
+        data = reader.read_all([topics.DRIVE_TOPIC, topics.REFERENCE_TOPIC])
+    np.testing.assert_array_equal(data[topics.REFERENCE_TOPIC]["position"], mat["qg"].ravel())
+    np.testing.assert_array_equal(data[topics.REFERENCE_TOPIC]["log_time"], data[topics.DRIVE_TOPIC]["log_time"])
+    assert meta["reference_topic"] == "/reference:position"
+    assert meta["loop_controller"] == "pp-cascade"
+    assert float(meta["loop_kp"]) == float(mat["kp"][0, 0]) == 160.18
+    assert float(meta["loop_kv"]) == float(mat["kv"][0, 0]) == 243.45
+
+
+def test_loop_gains_come_from_the_file(tmp_path):
+    """A file with other kp/kv: the log records the file's, not the preset's defaults."""
+    import scipy.io as scipy_io
+
+    mat = {k: v for k, v in scipy_io.loadmat(DATA).items() if not k.startswith("__")}
+    mat["kp"], mat["kv"] = np.array([[100.0]]), np.array([[50.0]])
+    src = tmp_path / "other.mat"
+    scipy_io.savemat(src, mat)
+    res = import_mat(src, tmp_path / "other.mcap", **EMPS)
+    assert res.metadata["loop_kp"] == "100.0" and res.metadata["loop_kv"] == "50.0"
+
+
 # ------------------------------------------------------------------------------- the fit
 
 def test_fit_recovers_a_known_coulomb_offset():

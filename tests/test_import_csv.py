@@ -125,3 +125,32 @@ def test_windows_spreadsheet_units_row_in_cp1252(tmp_path):
     assert r.sample_time == pytest.approx(1e-4) and r.samples == 50
     np.testing.assert_allclose(d["position"], np.arange(50) * 1e-6)
     np.testing.assert_array_equal(d["voltage"], 1.5)
+
+
+def test_reference_column_and_loop_gains(tmp_path, capsys):
+    """``--reference COLUMN``: the column (times --position-scale) on /reference at the times
+    of /drive, within a window too; ``--loop-kp/--loop-kv`` in the metadata."""
+    t, x, u = _signals()
+    r = x + 0.001 * np.sin(2 * np.pi * 7 * t)
+    src = tmp_path / "run.csv"
+    src.write_text("time,pos_mm,u,ref_mm\n" + "".join(f"{a:.17g},{b * 1e3:.17g},{c:.17g},{d * 1e3:.17g}\n"
+                                                       for a, b, c, d in zip(t, x, u, r)), encoding="utf-8")
+    out = tmp_path / "run.mcap"
+    assert main(["import", str(src), "--time", "time", "--position", "pos_mm", "--voltage", "u", "--reference",
+                 "ref_mm", "--position-scale", "1e-3", "--loop-kp", "50", "--loop-kv", "2", "--start", "0.1",
+                 "-o", str(out)]) == 0
+    assert "reference: /reference:position, loop kp 50.0 kv 2.0" in capsys.readouterr().out
+    with LogReader(out) as reader:
+        meta = reader.metadata[topics.METADATA_NAME]
+        d = reader.read_all([topics.DRIVE_TOPIC, topics.REFERENCE_TOPIC])
+    keep = t >= 0.1 - 1e-12
+    np.testing.assert_allclose(d[topics.REFERENCE_TOPIC]["position"], r[keep], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(d[topics.REFERENCE_TOPIC]["log_time"], d[topics.DRIVE_TOPIC]["log_time"])
+    assert meta["reference_topic"] == "/reference:position" and "ref_mm" in meta["source_signals"]
+    assert (meta["loop_kp"], meta["loop_kv"]) == ("50.0", "2.0")
+    # the gains need a reference, and each other
+    assert main(["import", str(src), "--time", "time", "--position", "pos_mm", "--voltage", "u", "--loop-kp", "5",
+                 "--loop-kv", "1", "-o", str(tmp_path / "x.mcap")]) == 2
+    assert main(["import", str(src), "--time", "time", "--position", "pos_mm", "--voltage", "u", "--reference",
+                 "ref_mm", "--loop-kp", "5", "-o", str(tmp_path / "x.mcap")]) == 2
+    assert not (tmp_path / "x.mcap").exists()

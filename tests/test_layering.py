@@ -1,6 +1,6 @@
 """Import layering (docs/architecture.md): a stage imports only itself and lower stages.
 
-Order, lowest first: ``common < log < sim < replay < identify < tune < export < cli``. The extension
+Order, lowest first: ``common < log < sim < replay < identify < twin < tune < export < cli``. The extension
 ``servo_cli._core`` is below every stage (anyone may import it); ``servo_cli/__init__.py`` (the
 public API) and ``servo_cli/__main__.py`` are above every stage (nothing may import the bare
 package ``servo_cli``, since its ``__init__`` imports the stages). Library code (everything but
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "servo_cli"
-STAGES = ("common", "log", "sim", "replay", "identify", "tune", "export", "cli")
+STAGES = ("common", "log", "sim", "replay", "identify", "twin", "tune", "export", "cli")
 RANK = {name: i for i, name in enumerate(STAGES)}
 BOTTOM = -1  # servo_cli._core
 TOP = len(STAGES)  # servo_cli itself, servo_cli.__main__

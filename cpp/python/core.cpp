@@ -21,6 +21,7 @@ using namespace servo_uio;
 
 // --- identification kernels (cpp/python/identify_kernels.cpp) ---------------------------------
 void bind_identify_kernels(py::module_& m);
+void bind_twin(py::module_& m);  // cpp/python/twin.cpp
 // ------------------------------------------------------------------------------------------------
 using Scalar = double;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
@@ -596,5 +597,6 @@ Requires dt <= k.)pbdoc")
 
   // --- identification kernels (cpp/python/identify_kernels.cpp) -------------------------------
   bind_identify_kernels(m);
+  bind_twin(m);
   // ----------------------------------------------------------------------------------------------
 }

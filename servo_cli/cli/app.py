@@ -19,6 +19,7 @@ from servo_cli.cli.plot import plot
 from servo_cli.cli.replay import replay_command
 from servo_cli.cli.simulate import simulate
 from servo_cli.cli.sweep import sweep_command
+from servo_cli.cli.twin import twin_command
 from servo_cli.common import interrupts
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.redact import redact_text
@@ -56,6 +57,7 @@ cli.add_command(sweep_command, name="sweep")
 cli.add_command(bode_command, name="bode")
 cli.add_command(identify_command, name="identify")
 cli.add_command(export_firmware_command, name="export-firmware")
+cli.add_command(twin_command, name="twin")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -116,7 +116,11 @@ error names the file's line (FILE:LINE: ...).
 --start/--end import only the rows from START to END seconds after the first row (both
 included); the log's times stay from the first row of the recording.
 --emps sets the EMPS names, its published plant (b = M = 95.1089 kg, a = -Fv = -203.5034),
-the estimator parameters of docs/emps.md and the attribution; other options override it.""",
+the estimator parameters of docs/emps.md and the attribution, the reference qg (/reference)
+and the loop gains kp, kv of the file (metadata, for servo-cli twin --loop closed); other
+options override it.
+--reference COLUMN: a position reference (times --position-scale) as /reference:position;
+--loop-kp/--loop-kv: the drive's P-P loop gains (metadata).""",
 )
 @click.argument("file", type=click.Path(dir_okay=False), callback=_existing_source)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True, help="MCAP log to write.")
@@ -130,6 +134,13 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @click.option("--voltage", "voltage_name", default=None,
               help="Voltage (plant input) variable/column (.mat default: vir), e.g. a motor current.")
 @click.option("--counts", "counts_name", default=None, help="Integer encoder counts variable/column (optional).")
+@click.option("--reference", "reference_name", default=None,
+              help="Position reference of the drive's loop, variable/column (optional; --emps: qg): topic /reference, "
+                   "for servo-cli twin --loop closed.")
+@click.option("--loop-kp", type=float, default=None,
+              help="The drive's cascaded P-P loop, voltage = kv (kp (reference - x) - x'): kp [1/s] (needs "
+                   "--reference, with --loop-kv; --emps: the file's kp).")
+@click.option("--loop-kv", type=float, default=None, help="The same loop's kv [voltage per m/s].")
 @click.option("--no-header", "no_header", is_flag=True,
               help="CSV: the file has no header row; --time/--position/--voltage/--counts are column numbers from 1.")
 @click.option("--gain-var", default=None,
@@ -153,13 +164,19 @@ the estimator parameters of docs/emps.md and the attribution; other options over
 @units_option(help="Axis kind written to the log's axis_units metadata: linear (m, N; the default) or rotary "
                    "(rad, N m).")
 @_parameter_options
-def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name, no_header,
+def import_command(file, output, force, kind, emps, time_name, position_name, voltage_name, counts_name,
+                   reference_name, loop_kp, loop_kv, no_header,
                    gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, skip_rows, time_scale,
                    attribution, model_path, start, end, units, **params):
     """Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for replay."""
     if kind == "auto":
         kind = "mat" if file.lower().endswith(".mat") else "csv"
-    names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name}
+    names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name,
+             "reference": reference_name}
+    if (loop_kp is None) != (loop_kv is None):
+        raise click.UsageError("--loop-kp and --loop-kv go together (the loop's two gains)")
+    if loop_kp is not None and reference_name is None and not emps:
+        raise click.UsageError("--loop-kp/--loop-kv need --reference (the loop's position reference)")
     csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale, "header": not no_header}
     _check_usage(kind, emps, names, gain_var, csv_only)
     params.update(_model_plant(model_path, params))
@@ -179,6 +196,8 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
     options.update({key: value for key, value in given.items() if value is not None})
     if voltage_gain is not None:
         options["voltage_gain"] = voltage_gain
+    if loop_kp is not None:
+        options["loop"] = {"kp": loop_kp, "kv": loop_kv}
     if kind == "mat":
         options.update({f"{role}_var": name for role, name in names.items() if name is not None})
         if gain_var is not None:
@@ -195,6 +214,9 @@ def import_command(file, output, force, kind, emps, time_name, position_name, vo
         f"wrote {display(result.output)}: {result.samples} samples at {1 / result.sample_time:g} Hz "
         f"({result.duration:g} s) from {display(meta['source_file'])}, voltage gain {meta['voltage_gain']}"
     )
+    if "reference_topic" in meta:
+        loop = f", loop kp {meta['loop_kp']} kv {meta['loop_kv']}" if "loop_kp" in meta else ""
+        click.echo(f"reference: {meta['reference_topic']}{loop}")
     if result.window is not None:
         click.echo(f"window: {result.window['first']:g} s to {result.window['last']:g} s after the recording's first "
                    f"row (the log's times are from that row)")

@@ -19,7 +19,14 @@ so ``servo-cli info`` and ``servo-cli replay`` read it like any other:
 
 - ``log_time = publish_time = round((t - t[0]) * 1e9)`` ns (the source's first time stamp is
   kept in ``source_start_time``);
-- a ``servo_uio`` metadata record like the simulate log's (see :func:`import_metadata`).
+- a ``servo_uio`` metadata record like the simulate log's (see :func:`import_metadata`);
+- with a reference signal (``reference`` / ``reference_var`` / ``reference_column``; EMPS: ``qg``
+  [m]), topic ``/reference`` (schema ``servo_uio/msg/ReferencePosition``, one ``position`` [m]
+  field, times ``position_scale`` like the position) at the same times as ``/drive``, and the
+  metadata key ``reference_topic = "/reference:position"``; a drive's position loop (EMPS: the
+  cascaded P-P loop ``vir = kv (kp (qg - q) - q')``) goes in ``loop_controller``, ``loop_kp``
+  [1/s], ``loop_kv`` [V s/m] (``servo-cli twin --loop closed`` reads them; the force is
+  ``voltage_gain vir``).
 
 The recorded ``voltage`` at sample ``n`` is taken to be the one applied from ``t_n`` on
 (the design's convention, ``voltage_convention``), so replay feeds the estimator at sample
@@ -67,7 +74,9 @@ from servo_cli.log.window import TimeWindow
 __all__ = [
     "EMPS",
     "EMPS_ATTRIBUTION",
+    "EMPS_LOOP",
     "EMPS_PUBLISHED",
+    "LOOP_CONTROLLERS",
     "ESTIMATOR_KEYS",
     "ImportResult",
     "check_parameters",
@@ -115,6 +124,12 @@ EMPS_ATTRIBUTION = (
     "redistributed under the Apache License 2.0 (copy from a public repository, Copyright 2020 Marco Forgione)"
 )
 
+#: The EMPS drive's position loop (the .mat files' ``kp``, ``kv``; read from the file when present).
+EMPS_LOOP = {"kp": 160.18, "kv": 243.45}
+#: The loop kinds an import can record (``loop_controller``): the cascaded P-P loop
+#: ``voltage = kv (kp (reference - x) - x')``.
+LOOP_CONTROLLERS = ("pp-cascade",)
+
 #: The ``--emps`` preset: the EMPS variable names, the published plant (b = M, a = -Fv, voltage
 #: gain from ``gtau``), estimator parameters for its 1 kHz data (k = 10 ms, see docs/emps.md),
 #: its position quantum (50 nm) and the attribution.
@@ -132,6 +147,9 @@ EMPS = {
     "smo_k": 0.01,
     "encoder_resolution": 5e-8,
     "attribution": EMPS_ATTRIBUTION,
+    "reference_var": "qg",
+    "loop_kp_var": "kp",
+    "loop_kv_var": "kv",
 }
 
 
@@ -215,6 +233,8 @@ def import_metadata(
     encoder_resolution: float | None = None,
     attribution: str | None = None,
     axis_units: str = "linear",
+    reference: bool = False,
+    loop: Mapping[str, float] | None = None,
 ) -> dict[str, str]:
     """The ``servo_uio`` metadata record of an imported log (numbers as ``repr`` of floats).
 
@@ -226,7 +246,9 @@ def import_metadata(
     unit), ``position_scale`` (``"1.0"``: already applied), and when given ``a``, ``b``, ``k``,
     ``p``, ``L``, ``sigma``, ``smo_k``, ``encoder_resolution`` [m per count], ``attribution``, and
     ``axis_units`` (``linear`` or ``rotary``: :mod:`servo_cli.common.units`; the position in m or
-    rad, the plant input in N or N m).
+    rad, the plant input in N or N m); with a reference signal ``reference_topic``
+    (``/reference:position``); with a loop (``{"kp": .., "kv": ..}``) ``loop_controller``
+    (``pp-cascade``), ``loop_kp``, ``loop_kv``.
     """
     meta = {
         "format_version": FORMAT_VERSION,
@@ -250,6 +272,12 @@ def import_metadata(
         meta["encoder_resolution"] = repr(float(encoder_resolution))
     if attribution:
         meta["attribution"] = str(attribution)
+    if reference:
+        meta["reference_topic"] = f"{topics.REFERENCE_TOPIC}:position"
+    if loop:
+        meta["loop_controller"] = LOOP_CONTROLLERS[0]
+        meta["loop_kp"] = repr(float(loop["kp"]))
+        meta["loop_kv"] = repr(float(loop["kv"]))
     return meta
 
 
@@ -269,6 +297,8 @@ class _Spec:
     library: str | None
     parameters: dict
     units: str = "linear"
+    reference: bool = False
+    loop: dict | None = None
 
 
 class _Locator:
@@ -319,10 +349,11 @@ class _Checks:
                        f"{role} signal {name!r} has {int(bad.sum())} non-finite value(s), the first at sample "
                        f"{self.pos + i} ({float(arr[i])!r})")
 
-    def add(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, c: np.ndarray | None) -> None:
+    def add(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, c: np.ndarray | None,
+            r: np.ndarray | None = None) -> None:
         if not len(t):
             return
-        for role, arr in (("time", t), ("position", x), ("voltage", u)):
+        for role, arr in (("time", t), ("position", x), ("voltage", u)) + ((("reference", r),) if r is not None else ()):
             self._finite(role, arr)
         if self.t0 is None:
             self.t0 = float(t[0])
@@ -430,7 +461,8 @@ class _RowWindow:
 
     def rows(self, blocks):
         self.origin, self.skipped, self.taken, started = None, 0, 0, self.window is None
-        for t, x, u, c in blocks:
+        for t, x, u, c, *r in blocks:
+            r = r[0] if r else None
             if not len(t):
                 continue
             if self.origin is None:
@@ -441,7 +473,7 @@ class _RowWindow:
             self.last = float(t[-1])
             if self.window is None:
                 self.taken += len(t)
-                yield t, x, u, c
+                yield t, x, u, c, r
                 continue
             lo, hi = self.window.bounds_ns(0)
             ns = np.rint((t - self.origin) * 1e9)
@@ -457,7 +489,8 @@ class _RowWindow:
             i1 = i0 + int(past[0]) if len(past) else len(t)
             if i1 > i0:
                 self.taken += i1 - i0
-                yield t[i0:i1], x[i0:i1], u[i0:i1], (None if c is None else c[i0:i1])
+                yield (t[i0:i1], x[i0:i1], u[i0:i1], (None if c is None else c[i0:i1]),
+                       (None if r is None else r[i0:i1]))
             if len(past):
                 if not self.taken:  # an empty window: the recording's length, for the error
                     for t, *_ in blocks:
@@ -472,7 +505,7 @@ class _RowWindow:
 def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
                    window: TimeWindow | None = None) -> ImportResult:
     """The import in two passes over ``blocks()`` (a callable returning an iterator of
-    (t, x, u, counts or None) arrays), within ``window`` when given (:class:`_RowWindow`):
+    (t, x, u, counts or None[, reference or None]) arrays), within ``window`` when given (:class:`_RowWindow`):
     checks and statistics, then the log, written block by block (atomically: nothing is left
     on failure). The log's times are from the recording's first row, also in a window."""
     where = where or _Locator()
@@ -480,9 +513,9 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
         window.check()
     select = _RowWindow(window)
     checks = None
-    for t, x, u, c in select.rows(blocks()):
+    for t, x, u, c, r in select.rows(blocks()):
         checks = checks or _Checks(spec, where, select.origin, select.skipped)
-        checks.add(t, x, u, c)
+        checks.add(t, x, u, c, r)
     select.check_not_empty()
     checks = checks or _Checks(spec, where, select.origin)
     dt = checks.sample_time()
@@ -491,16 +524,19 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
         source_file=spec.source_file, sample_time=dt, voltage_gain=spec.voltage_gain,
         position_scale=spec.position_scale, start_time=float(checks.t0), signals=spec.signals,
         parameters=spec.parameters, encoder_resolution=spec.encoder_resolution, attribution=spec.attribution,
-        axis_units=spec.units,
+        axis_units=spec.units, reference=spec.reference, loop=spec.loop,
     )
     out = os.fspath(output)
     with LogWriter(out, library=spec.library) as log:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
+        reference = log.add_channel(topics.REFERENCE_TOPIC, topics.REFERENCE_POSITION) if spec.reference else None
         log.add_metadata(topics.METADATA_NAME, meta)
-        for t, x, u, c in select.rows(blocks()):
+        for t, x, u, c, r in select.rows(blocks()):
             xs = x * spec.position_scale
-            log.write(np.rint((t - checks.t0) * 1e9).astype(np.int64),
-                      {drive: {"encoder_counts": _encoder_counts(spec, xs, c), "position": xs, "voltage": u}})
+            rows = {drive: {"encoder_counts": _encoder_counts(spec, xs, c), "position": xs, "voltage": u}}
+            if reference is not None:
+                rows[reference] = {"position": r * spec.position_scale}
+            log.write(np.rint((t - checks.t0) * 1e9).astype(np.int64), rows)
     duration = float(np.rint((checks.t_last - checks.t0) * 1e9) - np.rint((checks.t_first - checks.t0) * 1e9)) * 1e-9
     return ImportResult(out, checks.n, dt, duration, meta, tuple(checks.warnings()), window=_window_record(window, checks))
 
@@ -515,7 +551,8 @@ def _window_record(window: TimeWindow | None, checks: _Checks) -> dict | None:
 
 
 def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given, encoder_resolution, attribution,
-               library, parameters, units: str | None = None) -> _Spec:
+               library, parameters, units: str | None = None, reference: bool = False,
+               loop: Mapping[str, float] | None = None) -> _Spec:
     """Validates everything but the samples (before any is read)."""
     units = axis_units_of(units).kind
     unknown = sorted(set(parameters) - set(ESTIMATOR_KEYS))
@@ -534,8 +571,14 @@ def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given,
         if encoder_resolution <= 0:
             raise ServoCliError("invalid parameter 'encoder_resolution': must be > 0")
     signals = dict(signals or {"time": "time", "position": "position", "voltage": "voltage"})
+    if loop is not None:
+        if not reference:
+            raise ServoCliError("a position loop (kp, kv) needs a reference signal")
+        loop = {key: _parameter(f"loop_{key}", loop[key]) for key in ("kp", "kv")}
+        if not (loop["kp"] > 0 and loop["kv"] > 0):
+            raise ServoCliError(f"invalid loop gains kp = {loop['kp']!r}, kv = {loop['kv']!r}: must be > 0")
     return _Spec(source_file, signals, position_scale, voltage_gain, encoder_resolution, counts_given, attribution,
-                 library, given, units)
+                 library, given, units, bool(reference), None if loop is None else dict(loop))
 
 
 def import_arrays(
@@ -554,6 +597,8 @@ def import_arrays(
     library: str | None = None,
     window: TimeWindow | None = None,
     units: str | None = None,
+    reference: object | None = None,
+    loop: Mapping[str, float] | None = None,
     **parameters: float | None,
 ) -> ImportResult:
     """Writes arrays of recorded samples as a log at ``output`` (atomically).
@@ -582,12 +627,16 @@ def import_arrays(
         log's times stay from the first sample of the recording (:class:`_RowWindow`).
     units : str, optional
         ``"linear"`` (default: m, N) or ``"rotary"`` (rad, N m): the ``axis_units`` metadata.
+    reference : array_like, optional
+        The position reference of the drive's loop (times ``position_scale``): topic ``/reference``.
+    loop : mapping, optional
+        The drive's position loop ``{"kp": .., "kv": ..}`` (needs ``reference``): metadata.
     **parameters :
         ``a``, ``b``, ``k``, ``p``, ``L``, ``sigma``, ``smo_k`` (``None`` = not given), checked
         by the rules replay applies (:mod:`servo_cli.common.parameters`).
     """
     spec = _make_spec(source_file, signals, position_scale, voltage_gain, counts is not None, encoder_resolution,
-                      attribution, library, parameters, units)
+                      attribution, library, parameters, units, reference is not None, loop)
     sig = spec.signals
     t = _vector(sig.get("time", "time"), time, "time signal").astype(np.float64)
     x = _vector(sig.get("position", "position"), position, "position signal").astype(np.float64)
@@ -598,9 +647,13 @@ def import_arrays(
     if counts is not None:
         c = _vector(sig.get("counts", "counts"), counts, "counts signal")
         lengths[sig.get("counts", "counts")] = c.size
+    r = None
+    if reference is not None:
+        r = _vector(sig.get("reference", "reference"), reference, "reference signal").astype(np.float64)
+        lengths[sig.get("reference", "reference")] = r.size
     if len(set(lengths.values())) > 1:
         raise ServoCliError("signals differ in length: " + ", ".join(f"{k!r} {v}" for k, v in lengths.items()))
-    return _import_blocks(lambda: iter([(t, x, u, c)]), spec, output, window=window)
+    return _import_blocks(lambda: iter([(t, x, u, c, r)]), spec, output, window=window)
 
 
 # ------------------------------------------------------------------------------- .mat
@@ -682,13 +735,21 @@ def import_mat(
     library: str | None = None,
     window: TimeWindow | None = None,
     units: str | None = None,
+    reference_var: str | None = None,
+    loop_kp_var: str | None = None,
+    loop_kv_var: str | None = None,
+    loop: Mapping[str, float] | None = None,
 ) -> ImportResult:
     """Imports a MATLAB (v4 to v7, not v7.3) ``.mat`` file into a log (needs scipy).
 
     The defaults are the EMPS benchmark's names: time ``t`` [s], position ``qm`` [m], voltage
     ``vir`` [V] and the scalar drive gain ``gtau`` [N/V]. The voltage gain is ``voltage_gain``
     when given, else the scalar variable ``gain_var`` (an error if absent), else (with
-    ``gain_var=None``) 1. See :func:`import_arrays` for the rest.
+    ``gain_var=None``) 1. ``reference_var`` (EMPS: ``qg``) is the loop's position reference
+    (``/reference``; skipped when the file lacks it and ``loop_kp_var`` is given, i.e. the preset
+    on a file without one); ``loop_kp_var``/``loop_kv_var`` (EMPS: ``kp``, ``kv``) are scalar
+    variables holding the loop gains (default: :data:`EMPS_LOOP`, when the file lacks them);
+    ``loop`` gives them explicitly. See :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     data = _read_mat(src)
@@ -716,11 +777,30 @@ def import_mat(
         signals["voltage_gain"] = gain_var
     else:
         gain = 1.0
+    reference = None
+    preset = loop_kp_var is not None or loop_kv_var is not None
+    if reference_var is not None and (reference_var in data or not preset):
+        reference = _mat_variable(data, src, reference_var, "reference")
+        signals["reference"] = reference_var
+        if loop is None and preset:
+            loop = {key: _mat_scalar(data, src, var, EMPS_LOOP[key]) if var is not None else EMPS_LOOP[key]
+                    for key, var in (("kp", loop_kp_var), ("kv", loop_kv_var))}
     return import_arrays(
         t, x, u, output, source_file=src, signals=signals, position_scale=position_scale, voltage_gain=gain,
         counts=counts, encoder_resolution=encoder_resolution, attribution=attribution, library=library,
         a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window, units=units,
+        reference=reference, loop=loop,
     )
+
+
+def _mat_scalar(data: Mapping[str, np.ndarray], path: str, name: str, default: float) -> float:
+    """The real scalar variable ``name`` of a .mat file, or ``default`` when the file lacks it."""
+    if name not in data:
+        return float(default)
+    v = _mat_variable(data, path, name, "loop gain")
+    if v.size != 1 or v.dtype.kind not in "biuf":
+        raise ServoCliError(f"{path}: loop gain variable {name!r} is not a real scalar (shape {v.shape})")
+    return _parameter(f"loop gain variable {name!r}", v.reshape(-1)[0])
 
 
 # ------------------------------------------------------------------------------- CSV
@@ -995,7 +1075,8 @@ class _CsvSource:
             for batch in self._reader():
                 col = {role: batch.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
                        for role, name in self.columns.items()}
-                yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"))
+                yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"),
+                       col.get("reference"))
         except pa.ArrowInvalid as exc:
             bad = self.locator.first_bad_line(self.idx, len(self.layout.names))
             if bad is None and "Empty CSV" in str(exc):
@@ -1015,6 +1096,8 @@ def import_csv(
     position_column: str | int,
     voltage_column: str | int,
     counts_column: str | int | None = None,
+    reference_column: str | int | None = None,
+    loop: Mapping[str, float] | None = None,
     header: bool = True,
     position_scale: float = 1.0,
     voltage_gain: float = 1.0,
@@ -1042,16 +1125,20 @@ def import_csv(
     units row; ``time_scale`` is seconds per unit of the time column (overrides the units row).
     Columns are picked by header name or by 1-based number (:mod:`servo_cli.log.csv_columns`);
     ``header=False``: the file has no header row (numbers only; no units row). Every data row
-    must have a number in each of them. Errors name the file's line (``FILE:LINE: ...``). See
+    must have a number in each of them. ``reference_column``: the loop's position reference
+    (``/reference``), ``loop``: its gains (see :func:`import_arrays`). Errors name the file's line (``FILE:LINE: ...``). See
     :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     wanted = {"time": time_column, "position": position_column, "voltage": voltage_column}
     if counts_column is not None:
         wanted["counts"] = counts_column
+    if reference_column is not None:
+        wanted["reference"] = reference_column
     spec = _make_spec(src, {r: str(c) for r, c in wanted.items()}, position_scale, voltage_gain,
                       counts_column is not None, encoder_resolution, attribution, library,
-                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units)
+                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units,
+                      reference_column is not None, loop)
     source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale, header)
     spec.signals.update({role: source.layout.names[i] for role, i in source.idx.items()})
     return _import_blocks(source.blocks, spec, output, source.locator, window=window)

@@ -19,6 +19,7 @@ __all__ = [
     "METADATA_NAME",
     "PLANT_STATE",
     "REFERENCE",
+    "REFERENCE_POSITION",
     "REFERENCE_TOPIC",
     "TOPIC_SCHEMAS",
     "TRUTH_FORCE_TOPIC",
@@ -44,6 +45,8 @@ DISTURBANCE = MessageSchema(
 )
 #: ``/reference``: the desired trajectory and its analytic derivatives.
 REFERENCE = MessageSchema("servo_uio/msg/Reference", _f64("position", "velocity", "acceleration"))
+#: ``/reference`` of an imported log: the drive's recorded position reference only.
+REFERENCE_POSITION = MessageSchema("servo_uio/msg/ReferencePosition", _f64("position"))
 #: ``/estimate/<name>``: one estimator's disturbance estimate ``F_hat(t_n)``.
 FORCE_ESTIMATE = MessageSchema("servo_uio/msg/ForceEstimate", _f64("force"))
 #: ``/control``: the terms of the control law (22) and the saturated voltage.

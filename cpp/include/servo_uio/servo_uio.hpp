@@ -1,6 +1,7 @@
 #pragma once
 /// @file servo_uio.hpp
 /// @brief Everything: plant, disturbances, the four estimators, the controller, the closed loop.
+#include "axis_twin.hpp"
 #include "closed_loop.hpp"
 #include "controller.hpp"
 #include "disturbance.hpp"
