@@ -84,6 +84,20 @@ class PositionForceMap:
 
 POSITION_FORCE_TERMS: int
 
+class AxisTwin:
+    """The identified axis simulated from a state (axis_twin.hpp): stick at standstill,
+    event-located reversals, RK4 with `substeps` steps per interval, input held."""
+    def __init__(self, *, a: float, b: float, coulomb_positive: float = ..., coulomb_negative: float = ...,
+                 static_excess: float = ..., stribeck_velocity: float = ..., viscous_positive: float = ...,
+                 viscous_negative: float = ..., offset: float = ..., periods: list[float] = ...,
+                 n: list[list[int]] = ..., amplitude: list[list[float]] = ..., phase: list[list[float]] = ...,
+                 substeps: int = ...) -> None: ...
+    def force(self, x: _F, v: _F) -> npt.NDArray[np.float64]: ...
+    def simulate_open(self, x0: float, v0: float, u: _F, dt: _F
+                      ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def simulate_pp(self, x0: float, v0: float, reference: _F, dt: _F, kp: float, kv: float, gain: float
+                    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+
 class ControlTerms:
     tracking_error: float
     sliding_variable: float

@@ -13,7 +13,8 @@ set(SERVO_UIO_TESTS
   test_per_interval
   test_estimators_independent
   test_plant_independent
-  test_position_force_map)
+  test_position_force_map
+  test_axis_twin)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)
