@@ -306,3 +306,58 @@ def test_twin_refuses_a_bad_kernel_input():
     with pytest.raises(ServoCliError, match="stribeck_velocity"):
         twin_of_model({"plant": {"a": 0.0, "b": 1.0, "friction_coulomb": 1.0, "friction_static": 2.0},
                        "identification": {"friction": "stribeck"}}, "m.toml")
+
+
+# ------------------------------------------------------------------ output-error refinement
+
+TRUE = {"b": 2.0, "a": -20.0, "friction_coulomb": 8.0, "offset": -1.5}
+
+
+def _perturbed(path):
+    model = read_model(path)
+    model["plant"].update(b=2.3, a=-17.0, friction_coulomb=7.0, friction_static=7.0)
+    model["identification"]["offset"] = -1.0
+    return model
+
+
+@pytest.mark.parametrize("which, method", [("closed", "closed-loop output error"),
+                                           ("plain", "open-loop multiple shooting")])
+def test_refinement_recovers_the_parameters_of_a_simulated_log(logs, which, method):
+    """The log simulated by the independent hybrid integration (scipy) under the P-P loop; from a
+    start 10-30 % off, the refinement lands on the true b, a, Fc, offset (the closed-loop output
+    error with the log's reference; multiple shooting on the same log without one), and the
+    intervals from the Jacobian cover them."""
+    from servo_cli.twin.refine import refine_output_error
+
+    rec = read_recording(os.fspath(logs[which]))
+    r = refine_output_error(rec, _perturbed(logs["model"]), "model", horizon=0.2)
+    assert r.method.startswith(method)
+    got = dict(zip(r.names, r.values))
+    err = dict(zip(r.names, r.stderr))
+    for name, true in TRUE.items():
+        assert got[name] == pytest.approx(true, rel=2e-3, abs=2e-3), name
+        assert abs(got[name] - true) <= 1.96 * err[name] + 1e-3 * abs(true), name
+    assert r.cost < 1e-2 * r.cost_start
+
+
+def test_cli_identify_refine_writes_the_refined_model(logs, tmp_path, capsys):
+    from servo_cli import cli
+
+    # identify needs >= 2 s of motion: a longer log of the same loop (here the plumbing is under test)
+    n = 3000
+    t = np.arange(n) * 1e-3
+    r = 0.02 * np.sin(2 * math.pi * 1.0 * t) + 0.01 * (t > 0.2)
+    x, _, volt = MODELS["coulomb+offset+position force"].twin().simulate_pp(0.0, 0.0, r, np.full(n - 1, 1e-3),
+                                                                             100.0, 50.0, 2.0)
+    log = tmp_path / "long.mcap"
+    import_arrays(t, x, volt, log, voltage_gain=2.0, reference=r, loop={"kp": 100.0, "kv": 50.0})
+    out = tmp_path / "refined.toml"
+    code = cli.main(["identify", os.fspath(log), "--friction", "coulomb", "--refine", "output-error",
+                     "-o", os.fspath(out), "--json", "-q"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert doc["refine"]["method"] == "closed-loop output error"
+    model = read_model(out)
+    assert model["identification"]["refine"] == "closed-loop output error"
+    assert model["plant"]["b"] == pytest.approx(doc["refine"]["parameters"]["b"], rel=1e-12)
+    assert set(model["identification"]["refine_interval95"]) == {"b", "a", "friction_coulomb", "offset"}

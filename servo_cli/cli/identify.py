@@ -89,9 +89,16 @@ sorted by the logs' start times); a log that fails is a row with its error.""")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@click.option("--refine", type=click.Choice(["output-error"]), default=None,
+              help="Then minimise the simulation error from the estimate (servo_cli.twin.refine: the closed-loop "
+                   "output error where the log has a reference and loop gains, else open-loop multiple shooting over "
+                   "0.5 s segments); the model file holds the refined values (docs/twin.md).")
+@click.option("--refine-loop", type=click.Choice(["auto", "open", "closed"]), default="auto", show_default=True,
+              help="--refine: the closed-loop output error (needs the log's reference and loop gains), open-loop "
+                   "multiple shooting, or auto (closed where the log has them).")
 def identify_command(logs, output, summary, force, friction, ripple, position_force, validate, k, combine, min_speed,
                      max_low_weight, plot_path, position, voltage, position_scale, voltage_gain, start, end, units, as_json,
-                     workers, scheduler, backend, quiet):
+                     workers, scheduler, backend, quiet, refine, refine_loop):
     """Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."""
     TimeWindow.of(start, end)  # checked before any log is read
     specs = specs_of(position_force)  # one-line errors before any log is read
@@ -109,6 +116,10 @@ def identify_command(logs, output, summary, force, friction, ripple, position_fo
                        as_json, quiet)
         return
     log, others = paths[0], tuple(paths[1:])
+    if refine is not None and (others or any(v is not None for v in (position, voltage, position_scale, voltage_gain,
+                                                                      start, end))):
+        raise click.UsageError("--refine takes one log with its own signals (no --combine, --position, --voltage, "
+                               "--position-scale, --voltage-gain, --start, --end)")
     if output is not None:
         output = fill_pattern(output, log)  # {stem}, {parent} for one log too
     check_distinct_outputs([("-o", output), ("--plot", plot_path)])
@@ -127,10 +138,17 @@ def identify_command(logs, output, summary, force, friction, ripple, position_fo
     finally:
         bar.close()
     try:
-        text = None if output is None else model_text(result)
+        text = None if output is None and refine is None else model_text(result)
     except ServoCliError:  # not a model a reader would accept: show the fit and its warnings, then fail
         _show(result, options, as_json, None, None)
         raise
+    refinement = None
+    if refine is not None:
+        from servo_cli.twin.refine import refine_model_text
+
+        text, refinement = refine_model_text(log, text, log, refine, refine_loop)
+        if output is None:
+            text = None
     if text is not None:
         with atomic_file(output, "w") as fh:
             fh.write(text)
@@ -141,7 +159,16 @@ def identify_command(logs, output, summary, force, friction, ripple, position_fo
 
         with atomic_file(plot_path) as fh, matplotlib.rc_context({"savefig.format": fmt}):
             plot_identification(result, fh)
+    if refinement is not None and as_json:
+        click.echo(strict_json.dumps({**identify_record(result, options), "refine": refinement.as_dict()}))
+        return
     _show(result, options, as_json, output, plot_path)
+    if refinement is not None:
+        r = refinement
+        click.echo(f"refined ({r.method}; {r.evaluations} evaluations, {r.seconds:.1f} s): rms residual "
+                   f"{r.cost_start:.4g} -> {r.cost:.4g}")
+        for name, value, err in zip(r.names, r.values, r.stderr):
+            click.echo(f"  {name} = {value:.6g} +- {1.96 * err:.3g} (95 %)")
 
 
 def _min_speed(value: str) -> float | None:

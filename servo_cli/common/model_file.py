@@ -57,7 +57,9 @@ INFO_KEYS = ("units", "friction", "ripple", "offset", "friction_viscous_positive
              "friction_viscous_negative", "friction_coulomb_negative", "source", "k", "sample_time", "min_speed", "min_speed_choice",
              "relative_force_error", "residual_rms", "condition", "samples_used", "blocks", "warnings",
              "validation_logs", "validation_relative_force_error", "k_choice", "timing", "runs", "stderr",
-             "systematic", "interval95_statistical", "interval95")
+             "systematic", "interval95_statistical", "interval95",
+             # identify --refine output-error (servo_cli.twin.refine)
+             "refine", "refine_rms_residual_start", "refine_rms_residual", "refine_stderr", "refine_interval95")
 
 
 def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
