@@ -97,6 +97,10 @@ class AxisTwin:
                       ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def simulate_pp(self, x0: float, v0: float, reference: _F, dt: _F, kp: float, kv: float, gain: float
                     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def simulate_tracking(self, x0: float, v0: float, reference_position: _F, reference_velocity: _F,
+                          reference_acceleration: _F, compensation: _F, dt: _F, a: float, b: float, k1: float,
+                          k2: float, voltage_limit: float, gain: float
+                          ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 
 class ControlTerms:
     tracking_error: float

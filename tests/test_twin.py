@@ -361,3 +361,57 @@ def test_cli_identify_refine_writes_the_refined_model(logs, tmp_path, capsys):
     assert model["identification"]["refine"] == "closed-loop output error"
     assert model["plant"]["b"] == pytest.approx(doc["refine"]["parameters"]["b"], rel=1e-12)
     assert set(model["identification"]["refine_interval95"]) == {"b", "a", "friction_coulomb", "offset"}
+
+
+def test_closed_loop_tracking_controller_22_matches_solve_ivp():
+    """The paper's controller (22): e = x - xd, p = e' + k2 e, u = -k1 p + F_hat - a x' -
+    b (k2 e' - xd''), saturated, held; F_hat given per sample (a simulate log's recorded one)."""
+    m = MODELS["coulomb+offset+position force"]
+    n = 400
+    dt = _jittered_intervals(n - 1, seed=7)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    w = 2 * math.pi * 2.0
+    xd, vd, ad = 0.02 * np.sin(w * t), 0.02 * w * np.cos(w * t), -0.02 * w * w * np.sin(w * t)
+    fhat = 8.0 * np.tanh(vd / 0.01) - 1.5
+    a_c, b_c, k1, k2, limit = -20.0, 2.0, 40.0, 60.0, 40.0
+
+    y = [0.0, 0.0]
+    x_ref, u_ref = [], []
+    for i in range(n):
+        e, de = y[0] - xd[i], y[1] - vd[i]
+        u = -k1 * (de + k2 * e) + fhat[i] - a_c * y[1] - b_c * (k2 * de - ad[i])
+        u = min(max(u, -limit), limit)
+        x_ref.append(y[0]), u_ref.append(u)
+        if i < n - 1:
+            y = m.interval(y, u, dt[i])
+    x, v, volt = m.twin().simulate_tracking(0.0, 0.0, xd, vd, ad, fhat, dt, a_c, b_c, k1, k2, limit, 1.0)
+    np.testing.assert_allclose(x, x_ref, atol=1e-8 * np.ptp(x_ref))
+    np.testing.assert_allclose(volt, u_ref, atol=1e-6 * limit)
+    assert np.any(np.abs(volt) == limit)  # the saturation is exercised
+    assert fit_percent(xd, x) > 90
+
+
+def test_twin_closed_loop_on_a_simulate_log(tmp_path):
+    """A servo-cli simulate log (logs/drive-10khz.mcap): --loop closed runs controller (22) with the
+    scenario's gains, limit and the recorded compensation. With the scenario's plant as the model
+    and the recorded F_hat less the load the model does not have (the log's /truth/force:load),
+    the twin retraces the recorded position: (22) and the plant as the simulation ran them."""
+    import dataclasses
+    from pathlib import Path
+
+    from servo_cli.log.reader import LogReader
+
+    log = Path(__file__).resolve().parents[1] / "logs" / "drive-10khz.mcap"
+    model = tmp_path / "plant.toml"
+    model.write_text("[plant]\na = -123.0\nb = 0.69\nfriction_coulomb = 10.0\nfriction_static = 20.0\n"
+                     "stribeck_velocity = 0.1\nfriction_viscous = 10.0\nripple_amplitude = 5.0\n"
+                     "ripple_omega = 314.0\nripple_phase = 0.15707963267948966\n")
+    rec = read_recording(os.fspath(log))
+    assert rec.loop["controller"] == "tracking-22" and rec.loop["k1"] == 2.0 and rec.loop["k2"] == 500.0
+    with LogReader(log) as reader:
+        load = reader.read_all(["/truth/force"])["/truth/force"]["load"]
+    loop = dict(rec.loop, compensation=rec.loop["compensation"] - load)
+    res = run_twin(dataclasses.replace(rec, loop=loop), read_model(model), "plant.toml", "closed")
+    assert res.fit_percent > 99.9
+    # as recorded, F_hat holds the load too, which the twin's plant lacks: a worse fit
+    assert run_twin(rec, read_model(model), "plant.toml", "closed").fit_percent < res.fit_percent - 5

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <servo_uio/axis_twin.hpp>
+#include <servo_uio/controller.hpp>
 
 namespace py = pybind11;
 using namespace servo_uio;
@@ -152,5 +153,48 @@ RK4 with `substeps` steps per interval, the input held over each interval.)pbdoc
       }, py::arg("x0"), py::arg("v0"), py::arg("reference"), py::arg("dt"), py::arg("kp"), py::arg("kv"),
       py::arg("gain"),
       "Closed loop through the P-P loop voltage[i] = kv (kp (r[i] - x[i]) - v[i]), the plant input\n"
-      "gain voltage[i] held over dt[i]; (position, velocity, voltage) per sample.");
+      "gain voltage[i] held over dt[i]; (position, velocity, voltage) per sample.")
+      .def("simulate_tracking", [](const Twin& t, double x0, double v0, const Array& rx, const Array& rv,
+                                   const Array& ra, const Array& compensation, const Array& dt, double a, double b,
+                                   double k1, double k2, double voltage_limit, double gain) {
+        const py::ssize_t n = rx.shape(0);
+        if (rx.ndim() != 1 || rv.ndim() != 1 || ra.ndim() != 1 || compensation.ndim() != 1 || dt.ndim() != 1 ||
+            n < 1 || rv.shape(0) != n || ra.shape(0) != n || compensation.shape(0) != n || dt.shape(0) != n - 1)
+          throw py::value_error("reference position/velocity/acceleration and compensation (n samples) and dt "
+                                "(n - 1 intervals) must be 1-D arrays");
+        TrackingController<double>::Params cp;
+        cp.a = a;
+        cp.b = b;
+        cp.k1 = k1;
+        cp.k2 = k2;
+        check(TrackingController<double>::validate(cp));
+        if (!(voltage_limit > 0.0)) throw py::value_error("invalid parameter 'voltage_limit': must be > 0");
+        check_intervals(dt.data(), n - 1);
+        const TrackingController<double> controller(cp);
+        py::array_t<double> xs(n), vs(n), us(n);
+        const double *px_ref = rx.data(), *pv_ref = rv.data(), *pa_ref = ra.data(), *pc = compensation.data();
+        const double* pd = dt.data();
+        double* px = xs.mutable_data();
+        double* pv = vs.mutable_data();
+        double* pu = us.mutable_data();
+        {
+          py::gil_scoped_release release;
+          Twin local = t;
+          local.reset({x0, v0});
+          for (py::ssize_t i = 0; i < n; ++i) {
+            const auto& s = local.state();
+            px[i] = s.position;
+            pv[i] = s.velocity;
+            const double u = controller.step(s.position, s.velocity, {px_ref[i], pv_ref[i], pa_ref[i]}, pc[i]).command;
+            pu[i] = !std::isfinite(u) ? 0.0 : (u > voltage_limit ? voltage_limit : (u < -voltage_limit ? -voltage_limit : u));
+            if (i + 1 < n) local.step(gain * pu[i], pd[i]);
+          }
+        }
+        return py::make_tuple(xs, vs, us);
+      }, py::arg("x0"), py::arg("v0"), py::arg("reference_position"), py::arg("reference_velocity"),
+      py::arg("reference_acceleration"), py::arg("compensation"), py::arg("dt"), py::arg("a"), py::arg("b"),
+      py::arg("k1"), py::arg("k2"), py::arg("voltage_limit"), py::arg("gain"),
+      "Closed loop through the tracking controller (22) (controller.hpp) with the model a, b and gains\n"
+      "k1, k2, the compensation F_hat[i] given per sample (e.g. as recorded), the voltage saturated at\n"
+      "+-voltage_limit and held; (position, velocity, voltage) per sample.");
 }

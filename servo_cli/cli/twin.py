@@ -21,7 +21,8 @@ The model (plant a, b, friction, offset, position force) is simulated in C++ fro
 first position and velocity: open loop from the recorded input (voltage_gain x voltage held
 over each interval), or closed loop from the log's reference (/reference, import --reference;
 --emps: qg) through the drive's loop of the metadata (pp-cascade: voltage = kv (kp (r - x) - x'),
-kp, kv from import). Friction: stick at standstill, event-located reversals (docs/twin.md).
+kp, kv from import; a servo-cli simulate log: controller (22) with its gains and the recorded
+compensation). Friction: stick at standstill, event-located reversals (docs/twin.md).
 Reports the position fit % = 100 (1 - |y - y_sim| / |y - mean y|), the RMSE, and the force
 relative error |u - u_sim| / |u| (closed: the simulated loop's force; open: the inverse model on
 the measured position). -o writes /drive, /reference and /twin (position, velocity, force) for

@@ -124,7 +124,7 @@ def refine_output_error(recording: Recording, model: Mapping[str, Any], where: s
     t = (r.time_ns - r.time_ns[0]) * 1e-9
     dt = np.diff(r.time_ns) * 1e-9
     u = r.voltage_gain * r.voltage
-    has_loop = r.reference is not None and r.loop is not None
+    has_loop = r.reference is not None and r.loop is not None and r.loop["controller"] == "pp-cascade"
     if loop == "closed" and not has_loop:
         raise ServoCliError(f"{r.path}: no reference topic and loop gains for the closed-loop output error")
     if loop not in ("auto", "open", "closed"):

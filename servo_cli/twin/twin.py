@@ -9,7 +9,12 @@ quadratic fitted to the first 11 positions, at the first), either
 - ``open`` loop: the recorded plant input ``u = voltage_gain voltage`` held over each interval;
 - ``closed`` loop: the log's reference (``reference_topic``, ``/reference:position``) through the
   drive's recorded loop (``loop_controller = "pp-cascade"``: ``voltage = kv (kp (r - x) - x')``
-  at each sample from the simulated state, ``u = voltage_gain voltage`` held; the EMPS drive).
+  at each sample from the simulated state, ``u = voltage_gain voltage`` held; the EMPS drive);
+  or, for a ``servo-cli simulate`` log (``source = "simulate"``, its ``parameters`` with k1, k2),
+  the paper's tracking controller (22) (``controller.hpp``) with the scenario's a, b, k1, k2 and
+  voltage limit, the reference of ``/reference`` (position, velocity, acceleration), and the
+  compensation ``F_hat + F_ff`` of ``/control`` as recorded (an input: the estimator is not
+  re-run on the simulated trajectory).
 
 Metrics (:func:`metrics`):
 
@@ -118,7 +123,10 @@ def read_recording(path: str) -> Recording:
         data = reader.read_all([topics.DRIVE_TOPIC])
         drive = data[topics.DRIVE_TOPIC]
         reference = None
+        tracking = None
         ref_spec = meta.get("reference_topic")
+        if meta.get("source") == "simulate" and {topics.REFERENCE_TOPIC, topics.CONTROL_TOPIC} <= set(reader.topics):
+            tracking = _tracking_loop(path, reader, meta, drive)
         if ref_spec is not None:
             ref_topic, ref_field = topics.split_topic_field(ref_spec)
             if ref_topic in reader.topics:
@@ -129,6 +137,8 @@ def read_recording(path: str) -> Recording:
     if drive["position"].size < 3:
         raise ServoCliError(f"{path}: {drive['position'].size} samples; the twin needs at least 3")
     loop = None
+    if tracking is not None:
+        reference, loop = tracking["reference"], tracking
     if "loop_controller" in meta:
         try:
             loop = {"controller": meta["loop_controller"], "kp": float(meta["loop_kp"]), "kv": float(meta["loop_kv"])}
@@ -137,6 +147,30 @@ def read_recording(path: str) -> Recording:
     return Recording(path, np.asarray(drive["log_time"], dtype=np.int64), np.asarray(drive["position"], np.float64),
                      np.asarray(drive["voltage"], np.float64), float(meta.get("voltage_gain", 1.0)), reference, loop,
                      meta, units_of_metadata(meta), drive)
+
+
+def _tracking_loop(path: str, reader: LogReader, meta: Mapping[str, str], drive: Mapping[str, np.ndarray]) -> dict:
+    """The tracking controller (22) of a simulate log: gains, model, limit, reference, compensation."""
+    import json
+
+    try:
+        p = json.loads(meta["parameters"])
+        loop = {"controller": "tracking-22", "k1": float(p["k1"]), "k2": float(p["k2"]), "a": float(p["a"]),
+                "b": float(p["b"]), "voltage_limit": float(p.get("voltage_limit", math.inf))}
+    except (KeyError, ValueError, TypeError):
+        raise ServoCliError(f"{path}: a simulate log without its parameters k1, k2, a, b in the metadata") from None
+    data = reader.read_all([topics.REFERENCE_TOPIC, topics.CONTROL_TOPIC])
+    ref, control = data[topics.REFERENCE_TOPIC], data[topics.CONTROL_TOPIC]
+    for name, arrays in ((topics.REFERENCE_TOPIC, ref), (topics.CONTROL_TOPIC, control)):
+        if not np.array_equal(arrays["log_time"], drive["log_time"]):
+            raise ServoCliError(f"{path}: {name} is not at the times of {topics.DRIVE_TOPIC}")
+    compensation = np.asarray(control["compensation"], np.float64)
+    if "position_feedforward" in control:
+        compensation = compensation + np.asarray(control["position_feedforward"], np.float64)
+    loop.update(reference=np.asarray(ref["position"], np.float64),
+                reference_velocity=np.asarray(ref["velocity"], np.float64),
+                reference_acceleration=np.asarray(ref["acceleration"], np.float64), compensation=compensation)
+    return loop
 
 
 def twin_of_model(model: Mapping[str, Any], where: str, substeps: int = SUBSTEPS) -> _core.AxisTwin:
@@ -220,9 +254,15 @@ def run_twin(recording: Recording, model: Mapping[str, Any], where: str, loop: s
         if r.loop is None:
             raise ServoCliError(f"{r.path}: no loop gains (metadata loop_controller, loop_kp, loop_kv) for --loop "
                                 f"closed; import with --loop-kp/--loop-kv")
-        if r.loop["controller"] != "pp-cascade":
-            raise ServoCliError(f"{r.path}: loop_controller = {r.loop['controller']!r}: the twin knows pp-cascade")
-        xs, vs, volts = twin.simulate_pp(x0, v0, r.reference, dt, r.loop["kp"], r.loop["kv"], r.voltage_gain)
+        lp = r.loop
+        if lp["controller"] == "tracking-22":
+            xs, vs, volts = twin.simulate_tracking(x0, v0, lp["reference"], lp["reference_velocity"],
+                                                   lp["reference_acceleration"], lp["compensation"], dt, lp["a"],
+                                                   lp["b"], lp["k1"], lp["k2"], lp["voltage_limit"], r.voltage_gain)
+        elif lp["controller"] == "pp-cascade":
+            xs, vs, volts = twin.simulate_pp(x0, v0, r.reference, dt, lp["kp"], lp["kv"], r.voltage_gain)
+        else:
+            raise ServoCliError(f"{r.path}: loop_controller = {lp['controller']!r}: the twin knows pp-cascade")
         force = r.voltage_gain * volts
         compared, mask = force, np.ones(force.size, dtype=bool)
     if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(compared))):

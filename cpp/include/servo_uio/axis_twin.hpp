@@ -27,7 +27,8 @@
 ///
 /// Closed loop: the EMPS drive's cascaded P-P loop, `voltage = kv (kp (r - x) - x')`, the plant
 /// input `u = gain voltage`, evaluated at each sample from the simulated state and held over
-/// the interval (`pp_voltage`).
+/// the interval (`pp_voltage`); the paper's controller (22) is `TrackingController`
+/// (controller.hpp), composed with the twin by the bindings' `simulate_tracking`.
 
 #include <cmath>
 #include <cstdint>
