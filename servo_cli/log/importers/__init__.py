@@ -12,7 +12,8 @@ one-line message on bad input; they never print.
 """
 from __future__ import annotations
 
-from servo_cli.log.importers.common import (EMPS, EMPS_ATTRIBUTION, EMPS_PUBLISHED, ESTIMATOR_KEYS, ImportResult,
+from servo_cli.log.importers.common import (EMPS, EMPS_ATTRIBUTION, EMPS_LOOP, EMPS_PUBLISHED, ESTIMATOR_KEYS,
+                                            LOOP_CONTROLLERS, ImportResult,
                                             check_parameters, import_arrays, import_metadata, sample_time_of)
 from servo_cli.log.importers.csv import CSV_BLOCK_SIZE, TIME_UNITS, import_csv
 from servo_cli.log.importers.json import import_json, is_json_lines
@@ -22,6 +23,8 @@ __all__ = [
     "CSV_BLOCK_SIZE",
     "EMPS",
     "EMPS_ATTRIBUTION",
+    "EMPS_LOOP",
+    "LOOP_CONTROLLERS",
     "EMPS_PUBLISHED",
     "ESTIMATOR_KEYS",
     "ImportResult",

@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -287,7 +288,8 @@ class _CsvSource:
             for batch in self._reader():
                 col = {role: batch.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
                        for role, name in self.columns.items()}
-                yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"))
+                yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"),
+                       col.get("reference"))
         except pa.ArrowInvalid as exc:
             bad = self.locator.first_bad_line(self.idx, len(self.layout.names))
             if bad is None and "Empty CSV" in str(exc):
@@ -307,6 +309,8 @@ def import_csv(
     position_column: str | int,
     voltage_column: str | int,
     counts_column: str | int | None = None,
+    reference_column: str | int | None = None,
+    loop: Mapping[str, float] | None = None,
     header: bool = True,
     position_scale: float = 1.0,
     voltage_gain: float = 1.0,
@@ -334,16 +338,20 @@ def import_csv(
     units row; ``time_scale`` is seconds per unit of the time column (overrides the units row).
     Columns are picked by header name or by 1-based number (:mod:`servo_cli.log.csv_columns`);
     ``header=False``: the file has no header row (numbers only; no units row). Every data row
-    must have a number in each of them. Errors name the file's line (``FILE:LINE: ...``). See
+    must have a number in each of them. ``reference_column``: the loop's position reference
+    (``/reference``), ``loop``: its gains (see :func:`import_arrays`). Errors name the file's line (``FILE:LINE: ...``). See
     :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     wanted = {"time": time_column, "position": position_column, "voltage": voltage_column}
     if counts_column is not None:
         wanted["counts"] = counts_column
+    if reference_column is not None:
+        wanted["reference"] = reference_column
     spec = _make_spec(src, {r: str(c) for r, c in wanted.items()}, position_scale, voltage_gain,
                       counts_column is not None, encoder_resolution, attribution, library,
-                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units)
+                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units,
+                      reference_column is not None, loop)
     source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale, header)
     spec.signals.update({role: source.layout.names[i] for role, i in source.idx.items()})
     return _import_blocks(source.blocks, spec, output, source.locator, window=window)

@@ -8,7 +8,7 @@ import numpy as np
 
 from servo_cli.common.errors import ServoCliError
 from servo_cli.log.csv_columns import listed
-from servo_cli.log.importers.common import ImportResult, _local_source, _parameter, import_arrays
+from servo_cli.log.importers.common import EMPS_LOOP, ImportResult, _local_source, _parameter, import_arrays
 from servo_cli.log.window import TimeWindow
 
 # ------------------------------------------------------------------------------- .mat
@@ -80,13 +80,21 @@ def import_mat(
     library: str | None = None,
     window: TimeWindow | None = None,
     units: str | None = None,
+    reference_var: str | None = None,
+    loop_kp_var: str | None = None,
+    loop_kv_var: str | None = None,
+    loop: Mapping[str, float] | None = None,
 ) -> ImportResult:
     """Imports a MATLAB (v4 to v7, not v7.3) ``.mat`` file into a log (needs scipy).
 
     The defaults are the EMPS benchmark's names: time ``t`` [s], position ``qm`` [m], voltage
     ``vir`` [V] and the scalar drive gain ``gtau`` [N/V]. The voltage gain is ``voltage_gain``
     when given, else the scalar variable ``gain_var`` (an error if absent), else (with
-    ``gain_var=None``) 1. See :func:`import_arrays` for the rest.
+    ``gain_var=None``) 1. ``reference_var`` (EMPS: ``qg``) is the loop's position reference
+    (``/reference``; skipped when the file lacks it and ``loop_kp_var`` is given, i.e. the preset
+    on a file without one); ``loop_kp_var``/``loop_kv_var`` (EMPS: ``kp``, ``kv``) are scalar
+    variables holding the loop gains (default: :data:`EMPS_LOOP`, when the file lacks them);
+    ``loop`` gives them explicitly. See :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     data = _read_mat(src)
@@ -114,10 +122,29 @@ def import_mat(
         signals["voltage_gain"] = gain_var
     else:
         gain = 1.0
+    reference = None
+    preset = loop_kp_var is not None or loop_kv_var is not None
+    if reference_var is not None and (reference_var in data or not preset):
+        reference = _mat_variable(data, src, reference_var, "reference")
+        signals["reference"] = reference_var
+        if loop is None and preset:
+            loop = {key: _mat_scalar(data, src, var, EMPS_LOOP[key]) if var is not None else EMPS_LOOP[key]
+                    for key, var in (("kp", loop_kp_var), ("kv", loop_kv_var))}
     return import_arrays(
         t, x, u, output, source_file=src, signals=signals, position_scale=position_scale, voltage_gain=gain,
         counts=counts, encoder_resolution=encoder_resolution, attribution=attribution, library=library,
         a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window, units=units,
+        reference=reference, loop=loop,
     )
+
+
+def _mat_scalar(data: Mapping[str, np.ndarray], path: str, name: str, default: float) -> float:
+    """The real scalar variable ``name`` of a .mat file, or ``default`` when the file lacks it."""
+    if name not in data:
+        return float(default)
+    v = _mat_variable(data, path, name, "loop gain")
+    if v.size != 1 or v.dtype.kind not in "biuf":
+        raise ServoCliError(f"{path}: loop gain variable {name!r} is not a real scalar (shape {v.shape})")
+    return _parameter(f"loop gain variable {name!r}", v.reshape(-1)[0])
 
 
