@@ -119,6 +119,19 @@ def test_position_bound_is_per_axis_kind(tmp_path, kind, bound, rejected):
     assert bool(doc["rejected"]) == rejected, doc["rejected"]
 
 
+def test_log_without_axis_units_is_linear(tmp_path):
+    """A log without the metadata key (every earlier log) is a linear axis: info and replay say so,
+    and the 1e3 m position bound applies (1000 +- 1 m: samples rejected)."""
+    log = write_rotary(tmp_path / "old.mcap", kind=None, duration=2.0, offset=1000.0)
+    code, out, err = invoke("info", log, "--json")
+    assert code == 0, err
+    assert json.loads(out)["units"]["axis"] == "linear"
+    code, out, err = invoke("replay", log, "--estimator", "uio", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["units"]["position"] == "m" and doc["rejected"]
+
+
 def test_replay_json_table_and_parquet_units(rotary_log, tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     out_path = tmp_path / "est.parquet"

@@ -352,6 +352,11 @@ def test_numbers_round_trip_to_float(tmp_path, model):
             assert math.remainder(phases[h["n"] - 1] - h["phase"], 2 * math.pi) == pytest.approx(0.0, abs=1e-6)
         missing = set(range(1, capacity + 1)) - {h["n"] for h in term["harmonics"]}
         assert all(amps[n - 1] == 0.0 for n in missing)
+    if model == "stribeck":  # [plant]'s ripple, omega < 0: A sin(-|w| x + 4) = -A sin(|w| x - 4), -4 wrapped
+        i = len(raw["position_force"])
+        values = _parse(text, f"position_force_{i}")
+        assert _f32(values[0]) == _f32(2 * math.pi / 52.36) and _f32(values[1]) == _f32(-3.5)
+        assert _f32(values[2]) == _f32(2 * math.pi - 4.0)
 
 
 def test_float_literal_round_trips_and_is_a_float_literal():

@@ -356,3 +356,47 @@ def test_model_force_friction_kinds_against_their_formulas():
         model_force({"plant": {"a": 1.0, "b": 1.0}, "identification": {"friction": "asymmetric"}}, "m.toml")
     with pytest.raises(ServoCliError, match="stribeck_velocity"):
         model_force({"plant": {"a": 1.0, "b": 1.0, "friction_static": 2.0}, "identification": {}}, "m.toml")
+
+
+class _Spy:
+    """A model force that records the (position, velocity) it is evaluated at and returns a
+    known force, for the compensation's sampling rule."""
+
+    def __init__(self):
+        self.calls = []
+
+    def evaluate(self, position, velocity):
+        self.calls.append((np.array(position), np.array(velocity)))
+        return 0.3 * np.asarray(position) + 0.01 * np.asarray(velocity)
+
+
+def test_compensation_samples_the_interval_midpoint_and_its_own_length():
+    """EstimatorChain with a model force on the per-interval path (jittered intervals): F_model
+    is taken at the midpoint (x[n-1] + x[n])/2 and the velocity (x[n] - x[n-1])/d[n] over the
+    interval's own length, written out here; across two blocks the first interval of the
+    second block reaches back to the last position of the first, so the estimates do not
+    depend on the block boundary."""
+    from servo_cli.replay.chain import EstimatorChain, make_estimators
+
+    rng = np.random.default_rng(4)
+    dt, n = 1e-3, 400
+    d = dt * (1 + rng.uniform(-0.3, 0.3, n))
+    d[0] = dt
+    x = np.cumsum(rng.normal(0, 1e-3, n)) + 0.5
+    u = rng.normal(0, 1.0, n)
+    params = {"a": -0.2, "b": 0.05, "k": 5e-3}
+
+    def chain(spy):
+        return EstimatorChain(make_estimators(("uio",), params, dt, "velocity"), dt, model_force=spy)
+
+    spy = _Spy()
+    whole = chain(spy).run(x, u, d)["uio"]
+    pos, vel = spy.calls[0]
+    prev = np.r_[x[0], x[:-1]]
+    np.testing.assert_allclose(pos, 0.5 * (prev + x), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(vel, (x - prev) / d, rtol=1e-13, atol=0)
+    spy2 = _Spy()
+    c = chain(spy2)
+    parts = np.concatenate([c.run(x[:150], u[:150], d[:150])["uio"], c.run(x[150:], u[150:], d[150:])["uio"]])
+    np.testing.assert_allclose(spy2.calls[1][1][0], (x[150] - x[149]) / d[150], rtol=1e-13)
+    np.testing.assert_allclose(parts, whole, rtol=0, atol=1e-12 * np.max(np.abs(whole)))

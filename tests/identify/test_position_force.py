@@ -330,3 +330,140 @@ def test_auto_finds_gravity_over_one_and_a_half_periods(tmp_path):
     assert 1 < term.extra["covered_periods"] < 2
     assert term.period == pytest.approx(2 * math.pi, rel=1e-3)
     _check_term(term, GRAVITY, period_rel=1e-3)
+
+
+# ------------------------------------------------------------------ bounds, grid, period_stderr
+# (issue 22's mutants, docs/testing.md: each bound on both sides, each coefficient by 1 %)
+
+def test_check_terms_bounds_on_both_sides():
+    """check_terms with exact binary numbers: the harmonic bound P / (v_50 dt) >= 2 H (exactly 2 H
+    samples per period pass, fewer fail), the filter reach n w v_50 k > 3 (1 % either side), every
+    harmonic up to the highest checked, and less than one period covered (exactly one does not
+    warn, 0.995 does)."""
+    from servo_cli.common.errors import ServoCliError
+    from servo_cli.common.position_force import parse_spec
+    from servo_cli.identify.position_force import check_terms
+
+    spec = parse_spec("1:2")
+    assert check_terms([spec], ((1.0, 2),), 4.0, 1.0, 0.25, 1e-9) == []  # 4 samples per period = 2 H
+    with pytest.raises(ServoCliError, match="2 harmonics need at least 4 samples per period; the log has 3.9"):
+        check_terms([spec], ((1.0, 2),), 4.0, 1.0, 0.25 * 1.025, 1e-9)
+    # filter reach at one harmonic: w v_50 k = 3 (1 +- 0.5 %)
+    w = 2 * math.pi
+    for factor, warns in ((1.005, True), (0.995, False)):
+        out = check_terms([parse_spec("1")], ((1.0, 1),), 4.0, 1.0, 1e-6, factor * 3.0 / w)
+        assert any("beyond the filter's reach" in x for x in out) == warns, (factor, out)
+    # three harmonics, only the third beyond (3 w v k = 3.03)
+    out = check_terms([parse_spec("1:3")], ((1.0, 3),), 4.0, 1.0, 1e-6, 1.01 / w)
+    assert any("harmonic 3 beyond the filter's reach" in x for x in out), out
+    # covered periods: travel / P
+    assert check_terms([parse_spec("1")], ((1.0, 1),), 1.0, 1.0, 1e-6, 1e-9) == []
+    out = check_terms([parse_spec("1")], ((1.0, 1),), 0.995, 1.0, 1e-6, 1e-9)
+    assert len(out) == 1 and "less than one period" in out[0]
+
+
+def test_auto_grid_upper_bound_at_the_spatial_nyquist_frequency():
+    """When the motion's spatial Nyquist frequency pi / (v_99 dt) is the lower bound (fast motion,
+    small k), the grid ends at it over H."""
+    from servo_cli.identify.position_force import period_grid
+
+    travel, v50, v99, dt, k = 3.0, 2.0, 50.0, 1e-3, 1e-4
+    assert math.pi / (v99 * dt) < 3.0 / (k * v50)
+    for h in (1, 2):
+        g = period_grid(travel, v50, v99, dt, k, h)
+        assert g[-1] == pytest.approx(math.pi / (v99 * dt) / h, rel=1e-12)
+    assert len(period_grid(0.0, v50, v99, dt, k, 1)) == 0
+
+
+def test_parse_spec_harmonics_and_period_bounds():
+    from servo_cli.common.errors import ServoCliError
+    from servo_cli.common.position_force import MAX_HARMONICS, parse_spec
+
+    assert MAX_HARMONICS == 64
+    assert parse_spec("0.5:64").harmonics == 64 and parse_spec("auto:1").auto
+    assert parse_spec("2.5") == parse_spec("2.5:1")
+    for bad in ("0.5:65", "0.5:0", "0:1", "-0.0"):
+        with pytest.raises(ServoCliError):
+            parse_spec(bad)
+    assert parse_spec("1e-300").period == 1e-300
+
+
+def test_term_evaluate_is_the_fourier_series():
+    """PositionForceTerm.evaluate and evaluate(terms) against the series written out."""
+    from servo_cli.common.position_force import Harmonic, PositionForceTerm, evaluate
+
+    x = np.linspace(-7.0, 9.0, 101)
+    t1 = PositionForceTerm(2.0, (Harmonic(1, 0.7, 0.4), Harmonic(3, -0.2, -2.0)))
+    t2 = PositionForceTerm(0.3, (Harmonic(2, 0.05, 1.1),))
+    want1 = 0.7 * np.sin(math.pi * x + 0.4) - 0.2 * np.sin(3 * math.pi * x - 2.0)
+    want2 = 0.05 * np.sin(2 * 2 * math.pi * x / 0.3 + 1.1)
+    np.testing.assert_allclose(t1.evaluate(x), want1, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(evaluate((t1, t2), x), want1 + want2, rtol=0, atol=1e-13)
+
+
+def test_python_regressors_position_columns_are_sin_then_cos():
+    """FrictionModel.regressors' position columns: per term and harmonic sin(n w x), cos(n w x),
+    after the friction columns, and their names (``_cos`` carries sin(n w x)'s coefficient
+    A cos phi)."""
+    from servo_cli.identify.models import FrictionModel
+
+    x = np.linspace(-3.0, 4.0, 57)
+    v = np.linspace(-1.0, 1.2, 57)
+    model = FrictionModel("coulomb", position_force=((2.0, 2), (0.5, 1)))
+    g = model.regressors(v, x)
+    want = [np.sign(v), np.ones_like(v)]
+    for omega, h in ((math.pi, 2), (4 * math.pi, 1)):
+        for n in range(1, h + 1):
+            want += [np.sin(n * omega * x), np.cos(n * omega * x)]
+    np.testing.assert_allclose(g, np.column_stack(want), rtol=0, atol=1e-13)
+    assert model.position_force_names() == ["position_force_1_1_cos", "position_force_1_1_sin",
+                                            "position_force_1_2_cos", "position_force_1_2_sin",
+                                            "position_force_2_1_cos", "position_force_2_1_sin"]
+
+
+def test_period_stderr_is_the_block_sandwich_in_the_period():
+    """period_stderr against the block-robust sandwich written out here in the period P itself
+    (not the frequency): rows y = X0 beta + R(P) c + e with e correlated within blocks, the
+    Jacobian d(R(P) c)/dP by a central difference in P, scores summed per block, G/(G-1)."""
+    from types import SimpleNamespace
+
+    from servo_cli.identify.filters import filter_columns
+    from servo_cli.identify.models import FrictionModel
+    from servo_cli.identify.position_force import period_stderr
+
+    rng = np.random.default_rng(11)
+    n, dt, k, block, period, harmonics = 6000, 1e-3, 1e-2, 0.5, 0.7, 2
+    time = np.arange(n) * dt
+    x = 2.0 * np.sin(2 * math.pi * 0.4 * time) + 0.1 * np.sin(2 * math.pi * 3.1 * time)
+    v = np.gradient(x, dt)
+    starts = np.array([0])
+
+    def cols(p):
+        return filter_columns(FrictionModel("coulomb", position_force=((p, harmonics),)), v, x, starts, k, dt,
+                              time)[:, 2:]
+
+    X0 = np.column_stack([np.ones(n), np.tanh(v / 0.05), rng.normal(size=n)])
+    c_true = np.array([0.4, -0.3, 0.1, 0.05])
+    block_noise = np.repeat(rng.normal(size=n // 500), 500) * 0.02
+    y = X0 @ np.array([0.2, 0.5, -0.1]) + cols(period) @ c_true + block_noise + rng.normal(size=n) * 0.05
+    used = np.ones(n, bool)
+    used[:50] = False
+    sig = SimpleNamespace(used=used, uf=y, velocity=v, position=x, starts=starts, time=time)
+    got = period_stderr(FrictionModel("coulomb"), sig, k, dt, block, lambda *a: (None, X0), period, harmonics)
+
+    R = cols(period)[used]
+    X = np.hstack([X0[used], R])
+    theta = np.linalg.lstsq(X, y[used], rcond=None)[0]
+    c = theta[X0.shape[1]:]
+    h = 1e-6 * period
+    J = (cols(period + h)[used] - cols(period - h)[used]) @ c / (2 * h)
+    Z = np.hstack([X, J[:, None]])
+    e = y[used] - X @ theta
+    ids = np.floor(time[used] / block).astype(int)
+    G = len(np.unique(ids))
+    scores = np.array([(Z[ids == b] * e[ids == b, None]).sum(axis=0) for b in np.unique(ids)])
+    Ainv = np.linalg.inv(Z.T @ Z)
+    cov = G / (G - 1) * Ainv @ scores.T @ scores @ Ainv
+    want = math.sqrt(cov[-1, -1])
+    assert G == 12 and want > 0
+    assert got == pytest.approx(want, rel=1e-4)

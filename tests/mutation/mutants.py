@@ -770,3 +770,141 @@ MUTANTS += [
       "for (std::size_t j = 0; j < 2 * no_; ++j) a[j] += si * rc[j] * 1.01;", "scanner: S^T R sums +1 %",
       ctest=[], pytest=["tests/identify/test_identify_nonlinear.py"]),
 ]
+# -- issue 22: the numerics of the position force in identify, --min-speed auto, export-firmware,
+#    replay --compensate-model (docs/testing.md, "Issue 22 (the numerics of identify, export and replay)")
+PY_PF = ["tests/identify/test_position_force.py"]
+PY_UNITS = ["tests/test_axis_units.py"]
+PY_FW = ["tests/test_export_firmware.py"]
+PY_PFSR = ["tests/test_position_force_sim_replay.py"]
+CT_PFC = ["test_position_force_columns"]
+P = H + "identification_columns.hpp"
+MUTANTS += [
+    m("pfcol-sinc-argument", P, "const double z = a * h;", "const double z = 1.01 * a * h;",
+      "position columns: sinc(a h) of a 1 % wider interval", ctest=CT_PFC, pytest=PY_PF),
+    m("pfcol-column-order", P, "out[i++] = std::sin(phase) * sinc;\n        out[i++] = std::cos(phase) * sinc;",
+      "out[i++] = std::cos(phase) * sinc;\n        out[i++] = std::sin(phase) * sinc;",
+      "position columns: (cos, sin) instead of (sin, cos)", ctest=CT_PFC, pytest=PY_PF),
+    m("pfcol-taylor-reach", P, "std::fabs(z) < 1e-4 ? 1.0 - z * z / 6.0", "std::fabs(z) < 1e-1 ? 1.0 - z * z / 6.0",
+      "position columns: sinc's two-term series up to |z| < 0.1 (error z^4/120)", ctest=CT_PFC, pytest=PY_PF),
+    m("pfcol-midpoint", P, "const double xm = 0.5 * (x0 + x1), h", "const double xm = x1, h",
+      "position columns: phase at the interval's end, not its midpoint", ctest=CT_PFC, pytest=PY_PF),
+]
+P = H + "position_force_map.hpp"
+CT_PFM = ["test_position_force_map"]
+MUTANTS += [
+    m("pfm-cos-recurrence", P, "const Scalar c_next = two_c1 * c_n - c_prev;",
+      "const Scalar c_next = two_c1 * c_n - Scalar(1.01) * c_prev;", "Chebyshev recurrence of cos(n theta): c_{n-1} +1 %",
+      ctest=CT_PFM, pytest=PY_PFSR),
+    m("pfm-sin-coefficient", P, "p.amplitude[i] * std::cos(p.phase[i])", "Scalar(1.01) * p.amplitude[i] * std::cos(p.phase[i])",
+      "sin(n theta) coefficient A_n cos(phi_n) +1 %", ctest=CT_PFM, pytest=PY_PFSR),
+    m("pfm-last-harmonic", P, "for (int i = 1; i < h; ++i) {", "for (int i = 1; i < h - 1; ++i) {",
+      "the highest harmonic left out (loop bound off by one)", ctest=CT_PFM, pytest=PY_PFSR),
+    m("pfm-two-pi", P, "Scalar(6.283185307179586476925286766559L) * (r * inverse_period_)",
+      "Scalar(6.346017160251382L) * (r * inverse_period_)", "phase theta = 2 pi r / P with 2 pi +1 %",
+      ctest=CT_PFM, pytest=PY_PFSR),
+    m("pfm-negative-wrap", P, "if (r < Scalar(0)) r += params_.period;", "",
+      "negative remainder not shifted into [0, P)", ctest=CT_PFM, pytest=PY_PFSR,
+      equivalent="sin and cos have period 2 pi: theta in (-2 pi, 0] gives the same values, and as fine a "
+                 "resolution (|r| < P either way)"),
+]
+P = "servo_cli/identify/models.py"
+MUTANTS += [
+    m("pfmod-amplitude-gradient", P, "return (amp, math.atan2(s, c), float(math.sqrt(max(ga @ cov @ ga, 0.0))),",
+      "return (amp, math.atan2(s, c), float(1.01 * math.sqrt(max(ga @ cov @ ga, 0.0))),",
+      "delta method: the amplitude's standard error +1 %", pytest=PY_PF),
+    m("pfmod-phase-gradient-sign", P, "gp = np.array([-s, c]) / amp**2\n        return (amp,",
+      "gp = np.array([s, c]) / amp**2\n        return (amp,", "delta method: dphi/dc with the wrong sign", pytest=PY_PF),
+    m("pfmod-phase-atan2", P, "return (amp, math.atan2(s, c), float(", "return (amp, math.atan2(c, s), float(",
+      "the phase atan2(c, s) (sin and cos coefficients swapped)", pytest=PY_PF),
+    m("pfmod-name-order", P, 'for n in range(1, harmonics + 1) for part in ("cos", "sin")]',
+      'for n in range(1, harmonics + 1) for part in ("sin", "cos")]',
+      "column names: _sin before _cos (the coefficients read swapped)", pytest=PY_PF),
+    m("pfmod-regressor-order", P, "cols += [np.sin(n * omega * x), np.cos(n * omega * x)]",
+      "cols += [np.cos(n * omega * x), np.sin(n * omega * x)]", "Python regressors: (cos, sin) instead of (sin, cos)",
+      pytest=PY_PF + ["tests/identify/test_identify_models.py", "tests/identify/test_identify_columns.py"]),
+]
+P = "servo_cli/identify/position_force.py"
+MUTANTS += [
+    m("pfid-harmonic-bound-inclusive", P, "if per_period < need:", "if per_period <= need:",
+      "harmonic bound: exactly 2 H samples per period refused", pytest=PY_PF),
+    m("pfid-harmonic-bound-samples", P, "MIN_SAMPLES_PER_HARMONIC = 2.0", "MIN_SAMPLES_PER_HARMONIC = 2.02",
+      "harmonic bound: 2.02 samples per highest harmonic", pytest=PY_PF),
+    m("pfid-filter-reach", P, "if n * omega * v50 * k > FILTER_LIMIT]", "if n * omega * v50 * k > 1.01 * FILTER_LIMIT]",
+      "filter-reach warning 1 % further", pytest=PY_PF),
+    m("pfid-filter-reach-last", P, "beyond = [n for n in range(1, harmonics + 1) if", "beyond = [n for n in range(1, harmonics) if",
+      "filter-reach warning: the highest harmonic not checked", pytest=PY_PF),
+    m("pfid-covered-inclusive", P, "if covered < 1:", "if covered <= 1:",
+      "covered-period warning also at exactly one period", pytest=PY_PF),
+    m("pfid-grid-low", P, "lo = 2 * math.pi / travel", "lo = 2.02 * math.pi / travel",
+      "auto grid from 1 % above one period over the travel", pytest=PY_PF),
+    m("pfid-grid-step", P, "step = 2 * math.pi / travel / (4 * harmonics)", "step = 2 * math.pi / travel / (4.04 * harmonics)",
+      "auto grid step 1 % finer", pytest=PY_PF),
+    m("pfid-grid-nyquist", P, "hi = min(math.pi / max(v99 * dt, 1e-12),", "hi = min(1.01 * math.pi / max(v99 * dt, 1e-12),",
+      "auto grid: the spatial Nyquist bound 1 % higher", pytest=PY_PF),
+    m("pfid-period-stderr-jacobian", P, "return float(2 * math.pi / w**2 * math.sqrt(",
+      "return float(2.02 * math.pi / w**2 * math.sqrt(", "period_stderr: se(P) = 2.02 pi / w^2 se(w)", pytest=PY_PF),
+    m("pfid-period-stderr-small-sample", P, "cov = G / (G - 1) * Ainv @ (scores.T @ scores) @ Ainv",
+      "cov = Ainv @ (scores.T @ scores) @ Ainv", "period_stderr: the sandwich without G/(G-1)", pytest=PY_PF),
+]
+P = "servo_cli/common/position_force.py"
+MUTANTS += [
+    m("pfc-harmonics-max", P, "if not 1 <= harmonics <= MAX_HARMONICS:", "if not 1 <= harmonics < MAX_HARMONICS:",
+      "parse_spec: HARMONICS = 64 refused", pytest=PY_PF),
+    m("pfc-period-positive", P, "if not (math.isfinite(period) and period > 0):",
+      "if not (math.isfinite(period) and period >= 0):", "parse_spec: PERIOD = 0 accepted", pytest=PY_PF),
+    m("pfc-evaluate-phase", P, "out += h.amplitude * np.sin(h.n * theta + h.phase)",
+      "out += h.amplitude * np.sin(h.n * theta - h.phase)", "PositionForceTerm.evaluate: phase with the wrong sign",
+      pytest=PY_PF + ["tests/test_rotary_axis_pipeline.py", "tests/test_reference_closed_loop.py"]),
+]
+P = "servo_cli/identify/min_speed.py"
+MUTANTS += [
+    m("ms-speed-fraction", P, "SPEED_FRACTION = 1e-3", "SPEED_FRACTION = 1.01e-3", "min speed: 0.101 % of v_99",
+      pytest=PY_UNITS),
+    m("ms-noise-factor", P, "NOISE_FACTOR = 3.0", "NOISE_FACTOR = 3.03", "min speed: 3.03 sigma_v", pytest=PY_UNITS),
+    m("ms-noise-gain", P, "    x[1] = 1.0\n    v = chains.front", "    x[1] = 1.01\n    v = chains.front",
+      "velocity noise gain from an impulse of 1.01 (sum h^2 2 % high)", pytest=PY_UNITS),
+    m("ms-max-to-min", P, "value = max(by_speed, by_noise)", "value = min(by_speed, by_noise)",
+      "min speed: the lower of the two bounds", pytest=PY_UNITS),
+    m("units-default-kind", "servo_cli/common/units.py", "    if kind is None:\n        return LINEAR\n    if kind not in",
+      "    if kind is None:\n        return ROTARY\n    if kind not in", "a log without axis_units read as rotary",
+      pytest=PY_UNITS),
+]
+P = "servo_cli/export/firmware_header.py"
+MUTANTS += [
+    m("fw-literal-digits", P, 'text = "%.9g" % f', 'text = "%.8g" % f', "float literals with 8 significant digits",
+      pytest=PY_FW),
+    m("fw-phase-wrap", P, "return phase if abs(phase) <= math.pi else", "return phase if abs(phase) <= 2 * math.pi else",
+      "phases up to 2 pi left unwrapped", pytest=PY_FW),
+    m("fw-asymmetric-slope", P, '"viscous_positive": v["friction_viscous_positive"] + a + viscous,',
+      '"viscous_positive": v["friction_viscous_positive"] - a + viscous,', "asymmetric slope B+ = Fv+ - a", pytest=PY_FW),
+    m("fw-dt-k-double", P, 'if p["dt"] > p["k"]:', 'if values["dt"] > values["k"]:',
+      "dt <= k compared in double, not on the float values", pytest=PY_FW),
+    m("fw-ripple-negative-omega", P, "amplitude, phase, omega = -amplitude, -phase, -omega",
+      "amplitude, phase, omega = amplitude, phase, -omega", "a ripple of negative omega exported as A sin(|w| x + phi)",
+      pytest=PY_FW),
+]
+P = "servo_cli/common/model_force.py"
+MUTANTS += [
+    m("mf-asymmetric-a", P, '(p["friction_viscous_positive"] + a) * v', '(p["friction_viscous_positive"] - a) * v',
+      "model force: asymmetric slope Fv+ - a", pytest=PY_PFSR),
+    m("mf-asymmetric-negative-level", P, 'np.where(v < 0, -p["friction_coulomb_negative"]',
+      'np.where(v < 0, p["friction_coulomb_negative"]', "model force: the level for v < 0 with the wrong sign",
+      pytest=PY_PFSR),
+    m("mf-viscous", P, "return f + viscous * v if", "return f + 1.01 * viscous * v if", "model force: B v +1 %",
+      pytest=PY_PFSR),
+]
+P = "servo_cli/replay/chain.py"
+MUTANTS += [
+    m("chain-model-velocity-fixed-dt", P, "moved / (self.dt if intervals is None else intervals))", "moved / self.dt)",
+      "compensation: the velocity over dt on the per-interval path (not the interval's own length)", pytest=PY_PFSR),
+    m("chain-model-block-start", P, "x_prev[0] = self.last_x\n            x_prev[1:] = x[:-1]\n            moved",
+      "x_prev[0] = x[0]\n            x_prev[1:] = x[:-1]\n            moved",
+      "compensation: a block's first interval without motion (the last block's position dropped)", pytest=PY_PFSR),
+]
+P = "servo_cli/replay/pipeline.py"
+MUTANTS += [
+    m("pl-linear-max-position", P, "LINEAR_MAX_POSITION = 1e3", "LINEAR_MAX_POSITION = 1.01e3",
+      "the linear axis' default position bound 1 % larger", pytest=PY_UNITS),
+    m("pl-rotary-bounded", P, "max_position=LINEAR_MAX_POSITION if units.kind == \"linear\" else math.inf)",
+      "max_position=LINEAR_MAX_POSITION)", "a rotary axis bounded like a linear one", pytest=PY_UNITS),
+]
