@@ -785,7 +785,7 @@ MUTANTS += [
       "out[i++] = std::cos(phase) * sinc;\n        out[i++] = std::sin(phase) * sinc;",
       "position columns: (cos, sin) instead of (sin, cos)", ctest=CT_PFC, pytest=PY_PF),
     m("pfcol-taylor-reach", P, "std::fabs(z) < 1e-4 ? 1.0 - z * z / 6.0", "std::fabs(z) < 1e-1 ? 1.0 - z * z / 6.0",
-      "position columns: sinc's two-term series up to |z| < 0.1 (error z^4/120)", ctest=CT_PFC, pytest=PY_PF),
+      "position columns: sinc's two-term series up to abs(z) < 0.1 (error z^4/120)", ctest=CT_PFC, pytest=PY_PF),
     m("pfcol-midpoint", P, "const double xm = 0.5 * (x0 + x1), h", "const double xm = x1, h",
       "position columns: phase at the interval's end, not its midpoint", ctest=CT_PFC, pytest=PY_PF),
 ]
@@ -805,7 +805,7 @@ MUTANTS += [
     m("pfm-negative-wrap", P, "if (r < Scalar(0)) r += params_.period;", "",
       "negative remainder not shifted into [0, P)", ctest=CT_PFM, pytest=PY_PFSR,
       equivalent="sin and cos have period 2 pi: theta in (-2 pi, 0] gives the same values, and as fine a "
-                 "resolution (|r| < P either way)"),
+                 "resolution (abs(r) < P either way)"),
 ]
 P = "servo_cli/identify/models.py"
 MUTANTS += [
@@ -880,7 +880,7 @@ MUTANTS += [
     m("fw-dt-k-double", P, 'if p["dt"] > p["k"]:', 'if values["dt"] > values["k"]:',
       "dt <= k compared in double, not on the float values", pytest=PY_FW),
     m("fw-ripple-negative-omega", P, "amplitude, phase, omega = -amplitude, -phase, -omega",
-      "amplitude, phase, omega = amplitude, phase, -omega", "a ripple of negative omega exported as A sin(|w| x + phi)",
+      "amplitude, phase, omega = amplitude, phase, -omega", "a ripple of negative omega exported as A sin(abs(w) x + phi)",
       pytest=PY_FW),
 ]
 P = "servo_cli/common/model_force.py"
