@@ -295,8 +295,8 @@ MUTANTS += [
       pytest=PY_METRICS),
     m("met-stream-strict", P, "w = np.asarray(block[\"time\"]) >= self.t_min", "w = np.asarray(block[\"time\"]) > self.t_min",
       "streaming window excludes t = t_min", pytest=PY_METRICS),
-    m("met-stream-max-abs", P, "self._max[name] = max(self._max[name], float(np.max(np.abs(e))))",
-      "self._max[name] = max(self._max[name], float(np.max(e)))", "streaming max without abs", pytest=PY_METRICS),
+    m("met-stream-max-abs", P, "self._max[name] = worse(self._max[name], float(np.max(np.abs(e))))",
+      "self._max[name] = worse(self._max[name], float(np.max(e)))", "streaming max without abs", pytest=PY_METRICS),
     m("met-tracking-window", P, "t_rms, t_max = _rms_max(np.asarray(tracking_error)[window])",
       "t_rms, t_max = _rms_max(np.asarray(tracking_error))", "tracking metrics ignore the window", pytest=PY_METRICS),
 ]
@@ -428,10 +428,11 @@ MUTANTS += [
     idf("idf-coupling", "const double n[2][2] = {{0.0, 0.0}, {1.0 / k, 0.0}};", "const double n[2][2] = {{0.0, 0.0}, {1.01 / k, 0.0}};",
         "stage coupling 1/k +1 %"),
     idf("idf-input", "const double bx[2] = {1.0 / k, 0.0};", "const double bx[2] = {1.01 / k, 0.0};", "input column 1/k +1 %"),
-    idf("idf-zero-hold-ramp", "current_gain_[i] = static_cast<Scalar>(gh[i]);", "current_gain_[i] = static_cast<Scalar>(gc[i]);",
+    idf("idf-zero-hold-ramp", "held.current_gain[i] = static_cast<Scalar>(gh[i]);",
+        "held.current_gain[i] = static_cast<Scalar>(gc[i]);",
         "zero hold: the FOH current-sample gain instead of the ZOH gain"),
-    idf("idf-ramp-swap", "previous_gain_[i] = static_cast<Scalar>(gp[i]);\n        current_gain_[i] = static_cast<Scalar>(gc[i]);",
-        "previous_gain_[i] = static_cast<Scalar>(gc[i]);\n        current_gain_[i] = static_cast<Scalar>(gp[i]);",
+    idf("idf-ramp-swap", "linear.previous_gain[i] = static_cast<Scalar>(gp[i]);\n      linear.current_gain[i] = static_cast<Scalar>(gc[i]);",
+        "linear.previous_gain[i] = static_cast<Scalar>(gc[i]);\n      linear.current_gain[i] = static_cast<Scalar>(gp[i]);",
         "linear hold: previous/current gains swapped"),
     idf("idf-derivative-k", "return (y_[0] - y_[1]) / params_.k;", "return (y_[0] - y_[1]) / (Scalar(1.01) * params_.k);",
         "s H x: 1/k +1 %"),
@@ -458,7 +459,8 @@ MUTANTS += [
       pytest=PY_ID),
     m("idpy-crossing", P, "theta = np.where(v0 * v1 < 0, v0 / (v0 - v1), 1.0)", "theta = np.where(v0 * v1 < 0, v1 / (v1 - v0), 1.0)",
       "sign change split at 1 - theta instead of theta", pytest=PY_ID),
-    m("idpy-vfilt-k", "cpp/python/identify_kernels.cpp", "vel_({dt, dt, Chain::Hold::linear})", "vel_({2 * dt, dt, Chain::Hold::linear})",
+    m("idpy-vfilt-k", "cpp/python/identify_kernels.cpp", "vel_({velocity_k, dt, Chain::Hold::linear})",
+      "vel_({2 * velocity_k, dt, Chain::Hold::linear})",
       "velocity estimate filter k_v = dt -> 2 dt (misaligned with the look-ahead)", pytest=PY_ID),
     m("idpy-voltage-hold", "cpp/python/identify_kernels.cpp", "volt_({k, dt, Chain::Hold::zero})", "volt_({k, dt, Chain::Hold::linear})",
       "voltage filtered as linear between samples, not held", pytest=PY_ID),
@@ -649,7 +651,7 @@ MUTANTS += [  # issue 20: identify per interval, the curvature correction, k fro
 ]
 P = "servo_cli/identify/filters.py"
 MUTANTS += [
-    m("id-regular-tolerance", P, "return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE",
+    m("id-regular-tolerance", "servo_cli/replay/timing.py", "return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE",
       "return None if abs(lo - 1) <= 3 * REGULAR_TOLERANCE and abs(hi - 1) <= 3 * REGULAR_TOLERANCE",
       "identify's fixed-dt path for intervals up to 0.3 % off", pytest=PY_ID_T),
     m("id-first-interval", P, "            d[0] = self.dt  # the segment's first sample: the chains rest there",
@@ -697,6 +699,7 @@ MUTANTS += [
       pytest=PY_K),
 ]
 PY_WINDOW = ["tests/test_window.py", "tests/identify/test_identify_window.py"]
+P = "servo_cli/replay/pipeline.py"
 MUTANTS += [  # issue 20: the time window (--start/--end) and the messages of an empty topic, a missing field
     m("window-start-strict", P, "keep = (t >= lo) & (t <= hi)", "keep = (t > lo) & (t <= hi)",
       "replay window: the sample at start left out", pytest=PY_WINDOW),
