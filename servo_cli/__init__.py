@@ -21,14 +21,16 @@ def _locate_extension() -> None:
     finds the sources (the current folder comes first on ``sys.path``) but the compiled
     extension is only in the installed package: its folder is then added to this package's
     ``__path__`` (the sources stay first). With no built extension anywhere, the import fails
-    with one line that says what to run.
+    with one line that says what to run. ``importlib.metadata`` (slow to import) is only
+    imported in that case.
     """
     import importlib.util
-    from importlib import metadata
-    from importlib.machinery import EXTENSION_SUFFIXES
 
     if importlib.util.find_spec(__name__ + "._core") is not None:
         return
+    from importlib import metadata
+    from importlib.machinery import EXTENSION_SUFFIXES
+
     names = {"_core" + suffix for suffix in EXTENSION_SUFFIXES}
     for dist in metadata.distributions(name="servo-uio"):
         for file in dist.files or ():
@@ -43,26 +45,48 @@ def _locate_extension() -> None:
 
 _locate_extension()
 
-from servo_cli._core import (  # noqa: E402
-    ClosedLoop,
-    ClosedLoopParams,
-    ControlTerms,
-    Eso,
-    Ndo,
-    Smo,
-    TrackingController,
-    Uio,
-    UioPosition,
-    __version__ as _core_version,
-)
-from servo_cli.sim.metrics import EstimatorMetrics, Metrics, compute_metrics
-from servo_cli.sim.scenario import SCENARIOS, Scenario, scenario_by_name
-from servo_cli.sim.simulation import SimulationResult, simulate
-
-__version__ = _core_version
-
 ESTIMATORS = ("uio", "eso", "ndo", "smo")
 """The four estimators of F, in the paper's order."""
+
+#: The public API, imported on first use (module ``__getattr__``, PEP 562): ``import servo_cli``
+#: (and so every ``servo-cli`` command) stays light; ``servo_cli.Uio`` imports the extension.
+_LAZY = {
+    "ClosedLoop": "servo_cli._core",
+    "ClosedLoopParams": "servo_cli._core",
+    "ControlTerms": "servo_cli._core",
+    "Eso": "servo_cli._core",
+    "Ndo": "servo_cli._core",
+    "Smo": "servo_cli._core",
+    "TrackingController": "servo_cli._core",
+    "Uio": "servo_cli._core",
+    "UioPosition": "servo_cli._core",
+    "EstimatorMetrics": "servo_cli.sim.metrics",
+    "Metrics": "servo_cli.sim.metrics",
+    "compute_metrics": "servo_cli.sim.metrics",
+    "SCENARIOS": "servo_cli.sim.scenario",
+    "Scenario": "servo_cli.sim.scenario",
+    "scenario_by_name": "servo_cli.sim.scenario",
+    "SimulationResult": "servo_cli.sim.simulation",
+    "simulate": "servo_cli.sim.simulation",
+}
+
+
+def __getattr__(name: str):
+    if name == "__version__":
+        from servo_cli._core import __version__ as value
+    elif name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # once imported, a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY) | {"__version__"})
+
 
 __all__ = [
     "ClosedLoop",

@@ -9,23 +9,40 @@ import sys
 
 import click
 
-from servo_cli.cli.bode import bode_command
-from servo_cli.cli.export_firmware import export_firmware_command
-from servo_cli.cli.identify import identify_command
-from servo_cli.cli.import_ import import_command
-from servo_cli.cli.info import info
+from servo_cli.cli.lazy import LazyCommand, LazyGroup
 from servo_cli.cli.options import log_damage_warnings
-from servo_cli.cli.plot import plot
-from servo_cli.cli.replay import replay_command
-from servo_cli.cli.simulate import simulate
-from servo_cli.cli.sweep import sweep_command
 from servo_cli.common import interrupts
 from servo_cli.common.errors import ServoCliError
 from servo_cli.common.redact import redact_text
 from servo_cli.log.errors import one_line
 
+#: The commands: where each lives and its short help (the first line of its own help; a test
+#: checks they agree). A command is imported when it runs, not for ``servo-cli --help``.
+COMMANDS = {
+    "simulate": LazyCommand("servo_cli.cli.simulate:simulate",
+                            "Simulate the closed loop, with all four estimators side by side, and log it."),
+    "info": LazyCommand("servo_cli.cli.info:info",
+                        "Duration, rate, topics with message counts, and the run's parameters."),
+    "plot": LazyCommand("servo_cli.cli.plot:plot",
+                        "Draw a figure of any log: a simulation (the paper's figure 1), a replay's estimates, "
+                        "a recording."),
+    "replay": LazyCommand("servo_cli.cli.replay:replay_command",
+                          "Replay recorded logs' position and voltage through the estimators."),
+    "import": LazyCommand("servo_cli.cli.import_:import_command",
+                          "Convert a recorded run (.mat or CSV: time, position, voltage) into an MCAP log for "
+                          "replay."),
+    "sweep": LazyCommand("servo_cli.cli.sweep:sweep_command",
+                         "Run a scenario, or replay a log, over a grid of parameters and score the estimators."),
+    "bode": LazyCommand("servo_cli.cli.bode:bode_command",
+                        "Frequency response F_hat/F of each estimator: analytic and measured."),
+    "identify": LazyCommand("servo_cli.cli.identify:identify_command",
+                            "Identify the axis model from a log: b, a, friction (and ripple), with uncertainty."),
+    "export-firmware": LazyCommand("servo_cli.cli.export_firmware:export_firmware_command",
+                                   "Write a model file's parameters as a C++17 header for a firmware."),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+
+@click.group(cls=LazyGroup, lazy_commands=COMMANDS, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(package_name="servo-uio", prog_name="servo-cli")
 @click.option("--debug", is_flag=True, help="Show Python tracebacks on errors.")
 @click.pass_context
@@ -45,17 +62,6 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
-
-
-cli.add_command(simulate)
-cli.add_command(info)
-cli.add_command(plot)
-cli.add_command(replay_command, name="replay")
-cli.add_command(import_command, name="import")
-cli.add_command(sweep_command, name="sweep")
-cli.add_command(bode_command, name="bode")
-cli.add_command(identify_command, name="identify")
-cli.add_command(export_firmware_command, name="export-firmware")
 
 
 def main(argv: list[str] | None = None) -> int:

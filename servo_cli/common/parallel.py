@@ -24,13 +24,10 @@ import the caller's ``__main__``: a script that calls this must guard its entry 
 from __future__ import annotations
 
 import importlib
-import logging
-import multiprocessing
 import os
 import sys
 import threading
 import time
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from functools import partial
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -197,6 +194,8 @@ def _run_serial(fn, tasks, on_done):
 
 
 def _mp_context():
+    import multiprocessing  # here, not at the top: the log reader imports this module (start-up)
+
     # fork is fast (no re-import) but unsafe in a process that runs other threads (and
     # deprecated there from Python 3.12); spawn is safe everywhere.
     if sys.platform.startswith("linux") and threading.active_count() == 1:
@@ -205,6 +204,8 @@ def _mp_context():
 
 
 def _run_processes(fn, tasks, workers, on_done):
+    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+
     t0 = time.perf_counter()
     results: list[Any] = [None] * len(tasks)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_init_pool_worker,
@@ -239,7 +240,7 @@ def _run_processes(fn, tasks, workers, on_done):
                             time.perf_counter() - t2)
 
 
-def _stop_pool(pool: ProcessPoolExecutor, timeout: float = 10.0) -> None:
+def _stop_pool(pool: "ProcessPoolExecutor", timeout: float = 10.0) -> None:
     """Stops a pool at once (an error or an interrupt in the client): SIGTERM to every worker,
     whose running task unwinds (its staging files removed), then waits for them to end
     (SIGKILL after ``timeout`` seconds), so that no worker outlives the client."""
@@ -267,6 +268,8 @@ def _warm(module: str) -> None:
 
 
 def _run_dask(fn, tasks, workers, scheduler, connect_timeout, on_done):
+    import logging
+
     t0 = time.perf_counter()  # start-up includes importing distributed (about 0.4 s)
     from distributed import Client, LocalCluster, as_completed
 

@@ -9,15 +9,45 @@
   schemas and topics of a ``servo-cli simulate`` log.
 """
 
-from servo_cli.log import topics
-from servo_cli.log.channel import ChannelInfo
-from servo_cli.log.damage import LogDamage, LogDamageWarning, damage_handler
-from servo_cli.log.decode import FixedLayoutCdrDecoder, PayloadDecoder
-from servo_cli.log.errors import LogFormatError, UnsupportedChannelError
-from servo_cli.log.limits import DecompressionLimits
-from servo_cli.log.reader import TIME_KEY, LogReader, LogStatistics
-from servo_cli.log.schema import MessageSchema, parse_ros2msg
-from servo_cli.log.writer import DEFAULT_CHUNK_SIZE, LogWriter
+#: Each public name and its module, imported on first use (module ``__getattr__``, PEP 562):
+#: ``servo_cli.log.damage`` or ``.errors`` alone do not import the reader, numpy or the extension.
+_LAZY = {
+    "topics": None,
+    "ChannelInfo": "channel",
+    "LogDamage": "damage",
+    "LogDamageWarning": "damage",
+    "damage_handler": "damage",
+    "FixedLayoutCdrDecoder": "decode",
+    "PayloadDecoder": "decode",
+    "LogFormatError": "errors",
+    "UnsupportedChannelError": "errors",
+    "DecompressionLimits": "limits",
+    "TIME_KEY": "reader",
+    "LogReader": "reader",
+    "LogStatistics": "reader",
+    "MessageSchema": "schema",
+    "parse_ros2msg": "schema",
+    "DEFAULT_CHUNK_SIZE": "writer",
+    "LogWriter": "writer",
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    module = _LAZY[name]
+    value = importlib.import_module(f"{__name__}.{name if module is None else module}")
+    if module is not None:
+        value = getattr(value, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
