@@ -90,6 +90,9 @@ def _data_doc(module, name: str) -> str:
     ``from X import name``), or a mention in the exporting module's docstring."""
     if f"``{name}``" in (module.__doc__ or ""):
         return module.__doc__
+    lazy = getattr(module, "_LAZY", {})  # a package's names imported on first use (PEP 562)
+    if lazy.get(name):
+        return _data_doc(importlib.import_module(lazy[name]), name)
     path = _source_of(module)
     for node in ast.parse(path.read_text(encoding="utf-8")).body:
         if isinstance(node, ast.ImportFrom) and node.module and any(a.name == name for a in node.names):

@@ -9,26 +9,26 @@
   schemas and topics of a ``servo-cli simulate`` log.
 """
 
-#: Each public name and its module, imported on first use (module ``__getattr__``, PEP 562):
+#: Each public name and its module (None: a submodule), imported on first use (module ``__getattr__``, PEP 562):
 #: ``servo_cli.log.damage`` or ``.errors`` alone do not import the reader, numpy or the extension.
 _LAZY = {
     "topics": None,
-    "ChannelInfo": "channel",
-    "LogDamage": "damage",
-    "LogDamageWarning": "damage",
-    "damage_handler": "damage",
-    "FixedLayoutCdrDecoder": "decode",
-    "PayloadDecoder": "decode",
-    "LogFormatError": "errors",
-    "UnsupportedChannelError": "errors",
-    "DecompressionLimits": "limits",
-    "TIME_KEY": "reader",
-    "LogReader": "reader",
-    "LogStatistics": "reader",
-    "MessageSchema": "schema",
-    "parse_ros2msg": "schema",
-    "DEFAULT_CHUNK_SIZE": "writer",
-    "LogWriter": "writer",
+    "ChannelInfo": "servo_cli.log.channel",
+    "LogDamage": "servo_cli.log.damage",
+    "LogDamageWarning": "servo_cli.log.damage",
+    "damage_handler": "servo_cli.log.damage",
+    "FixedLayoutCdrDecoder": "servo_cli.log.decode",
+    "PayloadDecoder": "servo_cli.log.decode",
+    "LogFormatError": "servo_cli.log.errors",
+    "UnsupportedChannelError": "servo_cli.log.errors",
+    "DecompressionLimits": "servo_cli.log.limits",
+    "TIME_KEY": "servo_cli.log.reader",
+    "LogReader": "servo_cli.log.reader",
+    "LogStatistics": "servo_cli.log.reader",
+    "MessageSchema": "servo_cli.log.schema",
+    "parse_ros2msg": "servo_cli.log.schema",
+    "DEFAULT_CHUNK_SIZE": "servo_cli.log.writer",
+    "LogWriter": "servo_cli.log.writer",
 }
 
 
@@ -38,9 +38,10 @@ def __getattr__(name: str):
     import importlib
 
     module = _LAZY[name]
-    value = importlib.import_module(f"{__name__}.{name if module is None else module}")
-    if module is not None:
-        value = getattr(value, name)
+    if module is None:  # a submodule
+        value = importlib.import_module(f"{__name__}.{name}")
+    else:
+        value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value
 

@@ -718,27 +718,46 @@ class _Run:
             self._reject(base + int(s0), (int(t[s0]) - self.t0) * 1e-9, int(s1 - s0), reason)
 
     def process(self, t, raw_x, raw_u, tr):
+        """One block of paired samples -> its output block (None when every sample was dropped),
+        in named steps: drop the late timestamps, scale, estimate, score."""
         if self.t0 is None:
             self.t0 = int(t[0])
         if self.first_t is None:
             self.first_t = int(t[0])
-        # timestamps that do not advance: dropped (checked in full only when some step is <= 0)
-        steps = np.diff(t)
-        if (self.last_t is not None and int(t[0]) <= self.last_t) or (len(steps) and int(steps.min()) <= 0):
-            prev = np.iinfo(np.int64).min if self.last_t is None else self.last_t
-            late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
-            if late.any():
-                self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
-                keep = ~late
-                t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
-                tr = None if tr is None else tr[keep]
-                if not len(t):
-                    return None
-                steps = np.diff(t)
+        kept = self._drop_late(t, raw_x, raw_u, tr)
+        if kept is None:
+            return None
+        t, raw_x, raw_u, tr, steps = kept
         x = raw_x * self.scale
         u = raw_u * self.gain
+        outputs = self._estimate(t, x, u, steps)
+        self.samples += len(t)
+        self.last_t = int(t[-1])
+        return self._score(t, x, u, tr, outputs)
+
+    def _drop_late(self, t, raw_x, raw_u, tr):
+        """Timestamps that do not advance: dropped and reported (checked in full only when some
+        step is <= 0). -> ``(t, raw_x, raw_u, tr, steps)`` of the samples kept, None if none is."""
+        steps = np.diff(t)
+        if not ((self.last_t is not None and int(t[0]) <= self.last_t) or (len(steps) and int(steps.min()) <= 0)):
+            return t, raw_x, raw_u, tr, steps
+        prev = np.iinfo(np.int64).min if self.last_t is None else self.last_t
+        late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
+        if not late.any():
+            return t, raw_x, raw_u, tr, steps
+        self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
+        keep = ~late
+        t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
+        tr = None if tr is None else tr[keep]
+        if not len(t):
+            return None
+        return t, raw_x, raw_u, tr, np.diff(t)
+
+    def _estimate(self, t, x, u, steps) -> dict[str, np.ndarray]:
+        """The estimators over one block: the bad samples, the intervals (including the one from
+        the previous block's last sample) and the timing path; one clean run in the common case,
+        else the good segments (restarted after gaps and bad spans, the last estimate held)."""
         good = self._good(t, x, u)
-        # intervals, including the one from the previous block's last sample
         d = np.empty(len(t), np.int64)
         d[0] = int(round(self.dt_ns)) if self.last_t is None else int(t[0]) - self.last_t
         d[1:] = steps
@@ -753,11 +772,13 @@ class _Run:
         for name, f in outputs.items():
             self.held[name] = float(f[-1])
         self.in_bad = good is not None and not bool(good[-1])
-        self.samples += len(t)
-        self.last_t = int(t[-1])
+        return outputs
+
+    def _score(self, t, x, u, tr, outputs) -> dict:
+        """The output block, with the statistics, the non-finite counts and the metrics against
+        the truth added (``--t-min`` counts from the estimators' start, the window's first sample)."""
         time = (t - self.t0) * 1e-9
         blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
-        # --t-min counts from the estimators' start (the window's first sample)
         since = time if self.first_t == self.t0 else (t - self.first_t) * 1e-9
         self.stats.add(since, outputs)
         for name, f in outputs.items():  # a diverged estimator: reported, never scored as 0 (issue 21)
