@@ -6,6 +6,7 @@ from typing import IO
 
 import numpy as np
 
+from servo_cli.common.line_breaks import break_lines
 from servo_cli.common.units import LINEAR
 from servo_cli.identify.models import friction_curve
 
@@ -28,8 +29,10 @@ def plot_identification(result, fh: IO, *, dpi: int = 110) -> None:
     stride = max(1, t.size // 20000)
     fig, axes = plt.subplots(2, 2, figsize=(13, 8.5))
     (a, b), (c, d) = axes
-    a.plot(t[::stride], y[::stride], lw=0.8, label="measured H u")
-    a.plot(t[::stride], yhat[::stride], lw=0.8, label="predicted")
+    # the lines break at gaps in time (servo_cli.common.line_breaks: e.g. between combined runs)
+    tl, lines = break_lines(t[::stride], {"y": y[::stride], "yhat": yhat[::stride]})
+    a.plot(tl, lines["y"], lw=0.8, label="measured H u")
+    a.plot(tl, lines["yhat"], lw=0.8, label="predicted")
     a.plot(t[~used][::stride], y[~used][::stride], ".", ms=1.5, color="0.6", label="not used")
     a.set_xlabel("time [s]")
     a.set_ylabel(f"{F} (filtered) [{f}]")

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from servo_cli.common.errors import ServoCliError
+from servo_cli.common.line_breaks import break_lines
 from servo_cli.common.units import AxisUnits, axis_units, units_of_metadata
 from servo_cli.log import LogReader, topics
 from servo_cli.log.window import TimeWindow
@@ -215,17 +216,19 @@ def _draw_recorded(path: str, fh, options: PlotOptions) -> None:
     truth = "truth" in s
     fig, axes = plt.subplots(4 if truth else 3, 1, figsize=(11, 9 if truth else 7.5), sharex=True)
     pos_label, volt_label, truth_label = (str(v) for v in s["labels"])
-    axes[0].plot(s["time"], s["position"], lw=0.8)
+    # the lines break at gaps in time and at non-finite samples (servo_cli.common.line_breaks)
+    t, c = break_lines(s["time"], {k: s[k] for k in ("position", "velocity", "voltage", "truth") if k in s})
+    axes[0].plot(t, c["position"], lw=0.8)
     axes[0].set_ylabel(f"position [{u.position}]")
     axes[0].set_title(f"position ({pos_label})")
-    axes[1].plot(s["time"], s["velocity"], lw=0.8)
+    axes[1].plot(t, c["velocity"], lw=0.8)
     axes[1].set_ylabel(f"velocity [{u.velocity}]")
     axes[1].set_title("velocity (differenced and smoothed, for display only)")
-    axes[2].plot(s["time"], s["voltage"], lw=0.8)
+    axes[2].plot(t, c["voltage"], lw=0.8)
     axes[2].set_ylabel(f"plant input [{u.force}]")
     axes[2].set_title(f"voltage ({volt_label}, times the gain)")
     if truth:
-        axes[3].plot(s["time"], s["truth"], "k", lw=0.8)
+        axes[3].plot(t, c["truth"], "k", lw=0.8)
         axes[3].set_ylabel(f"F [{u.force}]")
         axes[3].set_title(f"true F ({truth_label})")
     axes[-1].set_xlabel("t [s]")
@@ -273,6 +276,19 @@ def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str,
     return out
 
 
+def _replay_lines(s: dict[str, np.ndarray], names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A replay output's columns ready to draw (servo_cli.common.line_breaks): the lines break
+    at gaps in time, and the estimates and errors over the bad spans (a non-finite position or
+    voltage fed: replay held the last estimate there, not an estimate of F)."""
+    t, cols = break_lines(s["time"], {k: s[k] for k in ("position", "voltage", "truth") if k in s})
+    estimated = {name: s[name] for name in names}
+    if "truth" in s:
+        estimated.update({"error_" + name: s["truth"] - s[name] for name in names})
+    bad = ~(np.isfinite(s["position"]) & np.isfinite(s["voltage"]))
+    cols.update(break_lines(s["time"], estimated, bad=bad)[1])
+    return t, cols
+
+
 def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     s = read_replay_output(path, options.window)
     u = axis_units_of(path, options)
@@ -280,13 +296,13 @@ def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     names = [n for n in ESTIMATORS if n in s]
     truth = "truth" in s
     fig, axes = plt.subplots(3 if truth else 2, 1, figsize=(11, 9 if truth else 6.5), sharex=True)
-    t = s["time"]
+    t, s = _replay_lines(s, names)
     if truth:
         axes[0].plot(t, s["truth"], "k", lw=1.2, label="F (true)")
     for name in reversed(names):
         axes[0].plot(t, s[name], lw=0.8, label=name, alpha=0.6 if name == "smo" else 1.0)
         if truth:
-            axes[1].plot(t, s["truth"] - s[name], lw=0.8, label=name)
+            axes[1].plot(t, s["error_" + name], lw=0.8, label=name)
     axes[0].set_title(f"estimates of F [{u.force}]" + (" and the true F" if truth else ""))
     axes[0].legend(loc="upper right", fontsize=8)
     if truth:
