@@ -1,9 +1,11 @@
 """Sphinx configuration: the documentation site of servo-uio (docs/*.md through myst-parser,
 the Python API through autodoc + napoleon, the CLI through sphinx-click, the C++ headers through
-doxygen XML + breathe).
+doxygen XML + breathe; diagrams through Graphviz, maths through a local MathJax, the furo theme).
+The built site loads nothing from outside (tests/test_docs_offline.py).
 
 Build (warnings are errors): ``pip install -e ".[docs]"`` then
-``sphinx-build -W --keep-going -b html docs docs/_build/html``. Doxygen must be on the PATH.
+``sphinx-build -W --keep-going -b html docs docs/_build/html``. Doxygen and Graphviz's ``dot``
+must be on the PATH (``apt-get install doxygen graphviz``).
 """
 from __future__ import annotations
 
@@ -32,9 +34,10 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 copied into _static/mathjax: no CDN (the C++ reference's formulas)
     "sphinx_click",
     "breathe",
-    "sphinxcontrib.mermaid",
+    "sphinx.ext.graphviz",
 ]
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
@@ -44,7 +47,6 @@ exclude_patterns = ["_build", "scripts", "Doxyfile"]
 # Markdown: $...$ maths, anchors for the headings (cross-page links to a section)
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3
-myst_fence_as_directive = ["mermaid"]  # ```mermaid blocks: a diagram here as on the forge
 
 # autodoc: numpydoc-style docstrings through napoleon; members in source order
 autodoc_member_order = "bysource"
@@ -71,7 +73,13 @@ def _run_doxygen() -> None:
 
 _run_doxygen()
 
-html_theme = "alabaster"
+# Diagrams: ```{graphviz} blocks, rendered by Graphviz's dot at build time (apt-get install
+# graphviz) into SVG files of the site: the pages load nothing from outside.
+graphviz_output_format = "svg"
+mathjax_path = "mathjax/tex-chtml.js"  # the copy of sphinx-mathjax-offline, in _static
+graphviz_dot_args = ["-Gbgcolor=transparent"]
+
+html_theme = "furo"
 html_static_path: list[str] = []
 html_title = "servo-uio"
 nitpicky = False

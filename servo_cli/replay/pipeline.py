@@ -86,7 +86,7 @@ class ReplayOptions:
     uio_form: str = "position"
     t_min: float = 0.1
     pair_tolerance: float | None = None  # [s]; default dt/4
-    #: |x1| beyond this is a bad sample; None: 1e3 m on a linear axis, no bound on a rotary one
+    #: ``|x1|`` beyond this is a bad sample; None: 1e3 m on a linear axis, no bound on a rotary one
     #: (an angle accumulates over turns: a motor at 3000 rpm passes 1e3 rad in 3.2 s)
     max_position: float | None = None
     max_voltage: float = 1e6  # |u| beyond this (after the gain) is a bad sample
