@@ -28,12 +28,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import functools
-import glob
 import os
 import posixpath
 import re
-import shutil
-import tempfile
 from collections.abc import Iterator
 from typing import IO, Sequence
 from urllib.parse import unquote, urlsplit
@@ -274,6 +271,8 @@ def _glob(pattern: str) -> list[str]:
     if local is not None:
         if os.path.exists(local):
             return [pattern]
+        import glob  # (the imports of this module stay few: a log reader's start-up)
+
         matches = sorted(p for p in glob.glob(local) if os.path.isfile(p) or _is_bag(p))
         if protocol(pattern):  # file://: keep the URL form
             matches = [f"file://{p}" for p in matches]
@@ -353,6 +352,9 @@ def local_input(path: str | os.PathLike[str]) -> Iterator[str]:
     if local is not None:
         yield local
         return
+    import shutil
+    import tempfile
+
     folder = tempfile.mkdtemp(prefix="servo-uio-download-")
     copy = os.path.join(folder, posixpath.basename(urlsplit(text).path) or "input")
     try:
@@ -382,6 +384,9 @@ class Staging:
         local = local_path(self.target)
         self.remote = local is None
         if self.remote:
+            import shutil  # noqa: F401 (loaded now for _cleanup, which may run while unwinding)
+            import tempfile
+
             self._dir: str | None = tempfile.mkdtemp(prefix="servo-uio-upload-")
             self.local = os.path.join(self._dir, stem(self.target) + os.path.splitext(urlsplit(self.target).path)[1])
         else:
@@ -422,6 +427,8 @@ class Staging:
 
     def _cleanup(self) -> None:
         if self._dir is not None:
+            import shutil
+
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
 

@@ -7,7 +7,6 @@ and the other outputs, so that ``servo_cli.common.outputs.remove_stale_temps`` r
 from __future__ import annotations
 
 import os
-import secrets
 
 try:
     import fcntl
@@ -23,6 +22,8 @@ TEMP_SUFFIX = ".tmp"
 def temp_path(path: str | os.PathLike[str]) -> str:
     """A fresh temporary name ``.NAME.PID.RANDOM.tmp`` next to ``path``."""
     folder, base = os.path.split(os.path.abspath(os.fspath(path)))
+    import secrets  # here: its hashlib (OpenSSL) is slow to import, and a reader never names a file
+
     return os.path.join(folder, f".{base}.{os.getpid()}.{secrets.token_hex(4)}{TEMP_SUFFIX}")
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -555,6 +554,8 @@ class LogReader:
             for segment in segments:
                 yield segment, self._files[segment.part].load(segment)
             return
+        from concurrent.futures import ThreadPoolExecutor  # only for a parallel load (start-up)
+
         with ThreadPoolExecutor(LOAD_THREADS, thread_name_prefix="servo-log-read") as pool:
             pending = deque(pool.submit(self._load_batch, b) for b in batches[:LOAD_AHEAD])
             for i, batch in enumerate(batches):
