@@ -53,6 +53,8 @@ def test_info_imports_only_the_log_stage():
     modules = _modules_after(_run_cli("info", LOG))
     assert not _heavy(modules)
     assert "servo_cli.cli.info" in modules and "servo_cli.log.reader" in modules
+    # the summary needs no decompression, no process pool, no random temporary names
+    assert not {"zstandard", "multiprocessing", "concurrent.futures", "secrets", "tempfile"} & modules
     others = {target.split(":")[0] for name, (target, _) in COMMANDS.items() if name != "info"}
     assert not others & modules
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
-import zstandard
+# zstandard is imported where a chunk is (de)compressed, not here: reading a log's summary
+# (servo-cli info) needs none of it (tests/test_cli_startup.py)
 
 __all__ = ["COMPRESSIONS", "DecompressionLimitError", "make_compressor", "make_decompressor"]
 
@@ -34,6 +35,8 @@ def make_compressor(compression: str, level: int | None = None) -> Callable[[mem
         Compression level (zstd default 1, lz4 default 0).
     """
     if compression == "zstd":
+        import zstandard
+
         lvl = 1 if level is None else level
         local = threading.local()  # a ZstdCompressor must not be used by two threads at once
 
@@ -64,6 +67,8 @@ class DecompressionLimitError(ValueError):
 
 def _zstd_declared(data: bytes | memoryview) -> int:
     """The content size the first zstd frame header declares, or -1 when it does not say."""
+    import zstandard
+
     try:
         return zstandard.frame_content_size(data)
     except zstandard.ZstdError:  # corrupt, not a limit: reported as a failed decompression
@@ -87,6 +92,8 @@ def make_decompressor(compression: str) -> Callable[[bytes | memoryview, int], b
         For a frame declaring more than the claim, or decompressing past it.
     """
     if compression == "zstd":
+        import zstandard
+
         local = threading.local()
 
         def decompress(data: bytes | memoryview, size: int) -> bytes:
