@@ -71,13 +71,19 @@ _LAZY = {
 }
 
 
+#: The extension and the stages, as attributes (``servo_cli._core``) once the package is imported.
+_SUBMODULES = ("_core", "common", "log", "sim", "replay", "identify", "tune", "export", "cli")
+
+
 def __getattr__(name: str):
+    import importlib
+
     if name == "__version__":
         from servo_cli._core import __version__ as value
     elif name in _LAZY:
-        import importlib
-
         value = getattr(importlib.import_module(_LAZY[name]), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f"{__name__}.{name}")
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     globals()[name] = value  # once imported, a plain attribute
