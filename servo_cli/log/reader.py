@@ -21,7 +21,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from servo_cli import _core
-from servo_cli.common.parallel import task_cores
 from servo_cli.log.channel import ChannelInfo
 from servo_cli.log.damage import LogDamage, report_damage
 from servo_cli.log.decode import DecoderFactory, PayloadDecoder, RawPayloadDecoder, decoder_for
@@ -119,7 +118,7 @@ class LogReader:
     ) -> None:
         self.path = os.fspath(path)
         self.validate_crc = validate_crc
-        self.prefetch = task_cores() > 1 if prefetch is None else prefetch
+        self._prefetch = prefetch  # None: resolved on first use (the prefetch property)
         self._factories = tuple(decoder_factories)
         self._files: list[McapFile] = []
         try:
@@ -132,6 +131,17 @@ class LogReader:
         except BaseException:
             self.close()
             raise
+
+    @property
+    def prefetch(self) -> bool:
+        """Whether the next chunks are read ahead in a background thread (the ``prefetch``
+        argument; its default is resolved when first needed, so that a reader of the summary
+        alone does not import the parallel back-ends)."""
+        if self._prefetch is None:
+            from servo_cli.common.parallel import task_cores
+
+            self._prefetch = task_cores() > 1
+        return self._prefetch
 
     # ------------------------------------------------------------------ lifecycle
 
