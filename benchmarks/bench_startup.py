@@ -1,8 +1,9 @@
 """CLI start-up against ``python -c "import numpy"`` (issue 25: target ratio <= 1.5).
 
 Each command runs N times as a fresh subprocess (in turn: numpy, --help, info, so that a load
-change on the machine hits all three alike); the median wall time of each and the ratios to
-numpy's median are printed (--json: one object).
+change on the machine hits all three alike); the median wall time and the median CPU time
+(user + system of the child) of each, and their ratios to numpy's, are printed (--json: one
+object).
 
     PYTHONPATH=. python benchmarks/bench_startup.py            # N = 21, logs/emps.mcap
     PYTHONPATH=. python benchmarks/bench_startup.py --runs 41 --log logs/drive-10khz.mcap
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -23,10 +25,17 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _time(argv: list[str], env: dict) -> float:
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def _time(argv: list[str], env: dict) -> tuple[float, float]:
+    """(wall, CPU) seconds of one run; the CPU time (user + system of the child) is less
+    sensitive than the wall time to other work on the machine."""
+    c0, t0 = _cpu(), time.perf_counter()
     subprocess.run(argv, env=env, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, _cpu() - c0
 
 
 def main() -> None:
@@ -45,20 +54,25 @@ def main() -> None:
     }
     for argv in commands.values():  # warm the page cache and the .pyc files
         _time(argv, env)
-    times: dict[str, list[float]] = {name: [] for name in commands}
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in commands}
     for _ in range(args.runs):
         for name, argv in commands.items():
             times[name].append(_time(argv, env))
-    medians = {name: statistics.median(t) for name, t in times.items()}
-    base = medians["import numpy"]
-    doc = {"runs": args.runs, "python": sys.version.split()[0],
-           "median_s": medians, "ratio_to_numpy": {name: m / base for name, m in medians.items()}}
+    wall = {name: statistics.median(w for w, _ in t) for name, t in times.items()}
+    cpu = {name: statistics.median(c for _, c in t) for name, t in times.items()}
+    doc = {"runs": args.runs, "python": sys.version.split()[0], "load_average": os.getloadavg(),
+           "median_wall_s": wall, "median_cpu_s": cpu,
+           "wall_ratio_to_numpy": {name: m / wall["import numpy"] for name, m in wall.items()},
+           "cpu_ratio_to_numpy": {name: m / cpu["import numpy"] for name, m in cpu.items()}}
     if args.json:
         print(json.dumps(doc))
         return
-    print(f"{args.runs} runs each, median wall time (python {doc['python']}, {os.cpu_count()} CPUs)")
-    for name, m in medians.items():
-        print(f"  {name:<40} {m * 1e3:8.1f} ms   {m / base:5.2f} x numpy")
+    print(f"{args.runs} runs each, medians (python {doc['python']}, {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f} at the end)")
+    print(f"  {'':<40} {'wall':>9} {'ratio':>6}   {'CPU':>9} {'ratio':>6}")
+    for name in commands:
+        print(f"  {name:<40} {wall[name] * 1e3:6.1f} ms {wall[name] / wall['import numpy']:5.2f}x   "
+              f"{cpu[name] * 1e3:6.1f} ms {cpu[name] / cpu['import numpy']:5.2f}x")
 
 
 if __name__ == "__main__":
