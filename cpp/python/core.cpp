@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include <cstdint>
+#include <limits>
 #include <cstdio>
 #include <string>
 
@@ -594,6 +595,61 @@ Requires dt <= k.)pbdoc")
             return py::make_tuple(h, d1, d2);
           },
           py::arg("x"), "Filters x (N,) or (N, columns); returns (H x, s H x, s^2 H x).");
+
+  // The backward pass of replay --smooth (reverse_filter.hpp), over blocks given from the last
+  // to the first, each in forward order; the state (and the later block's first interval and
+  // flag) carries over between calls.
+  struct ReversePass {
+    ReverseFilter<double> filter;
+    double next_h{0.0};
+    bool next_cut{true};  // the later sample starts a segment or is bad: restart here
+  };
+  py::class_<ReversePass>(m, "ReverseFilter", R"pbdoc(The backward pass of a zero-phase smoother (reverse_filter.hpp).
+
+`order` cascaded 1/(tau s + 1) run backward in time, each stage exact for an input linear
+between samples over each interval's own length. `run(f, h, flags)` takes one block in forward
+order (blocks from the last to the first): f the causal estimate, h[i] the interval ending at
+sample i [s], flags[i] 0 (ordinary), 1 (sample i starts a segment: the causal estimator
+restarted there) or 2 (a bad sample: output NaN). The pass restarts at rest at the last sample
+of each segment. Returns the smoothed values, in forward order.)pbdoc")
+      .def(py::init([](double tau, int order) {
+             ReverseFilter<double>::Params p{tau, order};
+             check(ReverseFilter<double>::validate(p));
+             return ReversePass{ReverseFilter<double>(p)};
+           }),
+           py::arg("tau"), py::arg("order"))
+      .def(
+          "run",
+          [](ReversePass& r, const Array& f, const Array& h, const py::array_t<std::int8_t, py::array::c_style | py::array::forcecast>& flags) {
+            if (f.ndim() != 1 || h.ndim() != 1 || flags.ndim() != 1)
+              throw py::value_error("f, h and flags must be 1-D arrays");
+            const py::ssize_t n = f.shape(0);
+            if (h.shape(0) != n || flags.shape(0) != n) throw py::value_error("f, h and flags must have the same length");
+            py::array_t<double> out(n);
+            const double* pf = f.data();
+            const double* ph = h.data();
+            const std::int8_t* pg = flags.data();
+            double* po = out.mutable_data();
+            {
+              py::gil_scoped_release release;
+              ReversePass local = r;
+              for (py::ssize_t i = n - 1; i >= 0; --i) {
+                if (local.next_cut) local.filter.reset();
+                if (pg[i] == 2) {
+                  po[i] = std::numeric_limits<double>::quiet_NaN();
+                  local.next_cut = true;
+                  continue;
+                }
+                po[i] = local.filter.step(pf[i], local.next_h);
+                local.next_h = ph[i];
+                local.next_cut = pg[i] == 1;
+              }
+              r = local;
+            }
+            return out;
+          },
+          py::arg("f"), py::arg("h"), py::arg("flags"),
+          "Smooths one block (forward order; call from the last block to the first).");
 
   // --- identification kernels (cpp/python/identify_kernels.cpp) -------------------------------
   bind_identify_kernels(m);

@@ -87,6 +87,9 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--smo-k", "smo_k", type=float, default=None, help="SMO filter constant [s] (default k).")
 @click.option("--uio-form", type=click.Choice(UIO_FORMS), default="position", show_default=True,
               help="UIO from the position (second-order filters) or from the differenced velocity (5).")
+@click.option("--smooth", is_flag=True,
+              help="Also a zero-lag estimate of F for offline analysis, <estimator>_smooth beside each causal one: the "
+                   "estimator's low-pass run again backward in time (zero phase; uio, eso, ndo; docs/replay.md).")
 @click.option("--t-min", type=float, default=0.1, show_default=True,
               help="Statistics and metrics over t >= T_MIN after the estimators' start (the log's or the window's "
                    "first sample) [s].")
@@ -104,7 +107,7 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
-                   model_path, compensate_model, a, b, k, p, L, sigma, smo_k, uio_form, t_min, pair_tolerance, max_position, max_voltage, start, end,
+                   model_path, compensate_model, a, b, k, p, L, sigma, smo_k, uio_form, smooth, t_min, pair_tolerance, max_position, max_voltage, start, end,
                    units, as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
@@ -120,6 +123,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         uio_form=uio_form, t_min=t_min, pair_tolerance=pair_tolerance,
         max_position=max_position, max_voltage=max_voltage, model=model, start=start, end=end, units=units,
         model_file=None if model_path is None else base_name(model_path), compensate_model=compensate_model,
+        smooth=smooth,
     )
     if len(paths) > 1 or summary is not None:
         _replay_many(paths, options, output, force, ParallelOptions(workers, scheduler, backend), as_json, quiet, t_min,

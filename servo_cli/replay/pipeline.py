@@ -54,6 +54,7 @@ from servo_cli.replay.chain import (ESTIMATORS, EstimatorChain, apply_defaults, 
                                     needs_k, sigma_from_estimate)
 from servo_cli.replay.choose_k import HEAD_SAMPLES, choose_k, head_segments
 from servo_cli.replay.output import open_output, replay_metadata
+from servo_cli.replay.smooth import METHOD as SMOOTH_METHOD, SmoothSpill, check_smoothable, flags_of, smoothing_filters
 from servo_cli.replay.signals import (SignalRef, meta_float, paths_by_topic, resolve_parameters, resolve_scales,
                                       resolve_signals)
 from servo_cli.replay.timing import (GAP_THRESHOLD, JITTER_TOLERANCE, REGULAR_TOLERANCE, DtProbe, check_limits,
@@ -104,6 +105,9 @@ class ReplayOptions:
     start: float | None = None  # [s] from the log's start (its first replayed sample): the window's first time
     end: float | None = None  # [s] from the log's start: the window's last time (None: to the log's end)
     units: str | None = None  # "linear" or "rotary" (--units); None: the log's axis_units metadata
+    #: --smooth: also a zero-lag estimate ``<estimator>_smooth`` of each (linear) estimator:
+    #: its low-pass run again backward in time (replay/smooth.py, docs/replay.md)
+    smooth: bool = False
 
     @property
     def window(self) -> TimeWindow | None:
@@ -164,6 +168,8 @@ class ReplayResult:
     #: Where k came from and why: {"k", "source": "option" | "metadata" | "log", "reason", ...}
     #: (:func:`_k_choice`); None when no estimator needs k.
     k_choice: dict | None = None
+    #: --smooth: {"estimators": {name: {"column", "tau", "order"}}, "method"}; None without it.
+    smooth: dict | None = None
 
     def non_finite_message(self) -> str | None:
         """One line naming the estimators whose estimates are not finite, else None."""
@@ -198,6 +204,8 @@ class ReplayResult:
             "compensated_model": self.compensated_model,
             "k_choice": self.k_choice,
         }
+        if self.smooth is not None:
+            out["smooth"] = self.smooth
         if self.compensated_model:
             out["model_file"] = self.model_file
             out["model_force"] = self.model_force
@@ -562,17 +570,65 @@ def replay(
     paths: dict[str, list[str]] = {}  # filled once the topics are resolved; read by the factory
     with LogReader(path, decoder_factories=[field_path_factory(paths)]) as reader:
         setup = _setup(reader, options, paths)
-        writer = None if output is None else open_output(os.fspath(output), options.estimators,
+        filters = smoothing_filters(options.estimators, setup.params, options.uio_form) if options.smooth else {}
+        columns = tuple(options.estimators) + tuple(f"{n}_smooth" for n in filters)
+        writer = None if output is None else open_output(os.fspath(output), columns,
                                                          replay_metadata(path, setup.summary()),
                                                          truth=setup.truth is not None)
         run = _Run(with_position_limit(options, setup.units), setup.chain, setup.probe.dt, setup.scale, setup.gain,
                    setup.truth is not None, per_interval=setup.per_interval_only)
-        _stream(reader, setup.blocks, run, [f for f in (writer, sink) if f is not None], writer, keep, on_progress)
+        sinks = [f for f in (writer, sink) if f is not None]
+        if filters:
+            smoothed = _stream_smoothed(reader, setup.blocks, run, sinks, writer, keep, on_progress, filters,
+                                        options.t_min)
+        else:
+            _stream(reader, setup.blocks, run, sinks, writer, keep, on_progress)
         dropped = setup.blocks.dropped
         damage = getattr(reader, "damage", None)
     result = _result(path, output, options, setup, run, dropped, keep)
     result.damage = damage
+    if filters:
+        stats, metrics = smoothed
+        if result.estimate_stats is not None and stats.result() is not None:
+            result.estimate_stats.update(stats.result())
+        if result.metrics is not None and metrics is not None and metrics.result() is not None:
+            result.metrics.update(metrics.result())
+        result.smooth = {"estimators": {n: {"column": f"{n}_smooth", "tau": tau, "order": order}
+                                        for n, (tau, order) in filters.items()}, "method": SMOOTH_METHOD}
     return result
+
+
+def _stream_smoothed(reader, blocks, run, sinks, writer, keep, on_progress, filters, t_min):
+    """--smooth: the causal pass with every block spilled to disk, the backward pass over the
+    spilled blocks (last to first), then the blocks in forward order with ``<name>_smooth`` to
+    the sinks; returns the smoothed columns' statistics and metrics."""
+    names = [f"{n}_smooth" for n in filters]
+    stats = _Stats(names, t_min)
+    metrics = _Metrics(names, t_min) if run.metrics is not None else None
+    run.spill = SmoothSpill(filters)
+    try:
+        try:
+            _stream(reader, blocks, run, [], None, False, on_progress)
+            run.spill.backward()
+            for blk in run.spill.blocks():
+                since = blk.pop("since")
+                smooth = {n: blk[n] for n in names}
+                stats.add(since, smooth)
+                if metrics is not None:
+                    metrics.add(since, blk["truth"], smooth)
+                for f in sinks:
+                    f(blk)
+                if keep:
+                    run.kept.append(blk)
+            if writer is not None:
+                writer.close()
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
+    finally:
+        run.spill.close()
+    return stats, metrics
 
 
 def _first_uio_pass(path: str, options: ReplayOptions, params: dict) -> float:
@@ -780,6 +836,7 @@ class _Run:
         self.metrics = _Metrics(options.estimators, options.t_min) if has_truth else None
         self.stats = _Stats(options.estimators, options.t_min)
         self.non_finite: dict[str, int] = {}
+        self.spill: SmoothSpill | None = None  # --smooth (replay/smooth.py)
 
     def _reject(self, index: int, time: float, count: int, reason: str) -> None:
         last = self.rejected[-1] if self.rejected else None
@@ -823,6 +880,7 @@ class _Run:
         d[0] = int(round(self.dt_ns)) if self.last_t is None else int(t[0]) - self.last_t
         d[1:] = steps
         cuts, intervals = self._timing(t, d, good)
+        marks = None if self.spill is None else flags_of(len(t), cuts, good, self.last_t is None or self.in_bad)
         self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(t)
         if good is None and not self.in_bad and not len(cuts):
             outputs = self.chain.run(x, u, intervals)  # the common case: one clean run
@@ -847,6 +905,9 @@ class _Run:
         if tr is not None:
             self.metrics.add(since, tr, outputs)
             blk["truth"] = tr
+        if marks is not None:  # --smooth: the block to disk, for the backward pass (smooth.py)
+            blk["since"] = since
+            self.spill.add(blk, np.full(len(t), self.dt) if intervals is None else intervals, marks)
         return blk
 
     def _good(self, t, x, u) -> np.ndarray | None:
@@ -935,6 +996,8 @@ def _check_options(options: ReplayOptions) -> None:
         options.window.check()
     if options.compensate_model and options.model is None:
         raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
+    if options.smooth:
+        check_smoothable(options.estimators)
     if options.uio_form not in UIO_FORMS:
         raise ServoCliError(f"unknown UIO form {options.uio_form!r}: choose position or velocity")
     unknown = [e for e in options.estimators if e not in ESTIMATORS]

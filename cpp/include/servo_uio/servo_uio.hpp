@@ -17,3 +17,4 @@
 #include "status.hpp"
 #include "uio.hpp"
 #include "uio_position.hpp"
+#include "reverse_filter.hpp"
