@@ -5,9 +5,11 @@
   estimators were fed, SI) and one ``/estimate/<name>`` topic per estimator
   (``servo_uio/msg/ForceEstimate``), log_time = the input sample's log_time, and a
   ``servo_uio`` metadata record (source, parameters, topics) so the output replays too;
-  with a truth, ``/replay/truth`` (the true F at each sample, for ``servo-cli plot``).
+  with a truth, ``/replay/truth`` (the true F at each sample, for ``servo-cli plot``); with
+  ``--smooth``, the zero-lag estimates on ``/estimate/<name>_smooth``.
 - ``.csv``: columns ``time`` (s since the first sample), ``log_time_ns``, then one column per
-  estimator (``uio``, ``eso``, ``ndo``, ``smo``) holding its estimate of F; numbers printed
+  estimator (``uio``, ``eso``, ``ndo``, ``smo``) holding its estimate of F (with ``--smooth``
+  also ``<name>_smooth``, the zero-lag estimate); numbers printed
   with 17 significant digits (round-trip exact), written to a temporary file and renamed.
 - ``.parquet``: the same columns, plus the true F and each estimator's error when the log has
   it, in row groups as the blocks stream (:mod:`.parquet_output`).
@@ -39,6 +41,14 @@ TRUTH_TOPIC = "/replay/truth"
 OUTPUT_KINDS = (".mcap", ".csv", ".parquet")
 
 
+def estimate_topic(name: str) -> str:
+    """The topic of an estimate: ``/estimate/uio``, and for ``replay --smooth`` its zero-lag
+    estimate ``uio_smooth`` on ``/estimate/uio_smooth``."""
+    if name.endswith("_smooth"):
+        return topics.estimate_topic(name[: -len("_smooth")]) + "_smooth"
+    return topics.estimate_topic(name)
+
+
 def output_kind(path: str) -> str:
     ext = os.path.splitext(path)[1].lower()
     if ext not in OUTPUT_KINDS:
@@ -52,7 +62,7 @@ class McapEstimates:
     def __init__(self, path: str, estimators: Sequence[str], metadata: dict[str, str], truth: bool = False) -> None:
         self._writer = LogWriter(path)
         self._input = self._writer.add_channel(INPUT_TOPIC, ESTIMATOR_INPUT)
-        self._est = {name: self._writer.add_channel(topics.estimate_topic(name), topics.FORCE_ESTIMATE) for name in estimators}
+        self._est = {name: self._writer.add_channel(estimate_topic(name), topics.FORCE_ESTIMATE) for name in estimators}
         self._truth = self._writer.add_channel(TRUTH_TOPIC, topics.FORCE_ESTIMATE) if truth else None
         self._writer.add_metadata(topics.METADATA_NAME, metadata)
 
