@@ -14,7 +14,8 @@ set(SERVO_UIO_TESTS
   test_estimators_independent
   test_plant_independent
   test_position_force_map
-  test_axis_twin)
+  test_axis_twin
+  test_reverse_filter)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)
