@@ -880,7 +880,7 @@ class _Run:
         d[0] = int(round(self.dt_ns)) if self.last_t is None else int(t[0]) - self.last_t
         d[1:] = steps
         cuts, intervals = self._timing(t, d, good)
-        marks = None if self.spill is None else flags_of(len(t), cuts, good, self.last_t is None or self.in_bad)
+        marks = self._smooth_marks(len(t), cuts, good)
         self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(t)
         if good is None and not self.in_bad and not len(cuts):
             outputs = self.chain.run(x, u, intervals)  # the common case: one clean run
@@ -905,10 +905,23 @@ class _Run:
         if tr is not None:
             self.metrics.add(since, tr, outputs)
             blk["truth"] = tr
-        if marks is not None:  # --smooth: the block to disk, for the backward pass (smooth.py)
-            blk["since"] = since
-            self.spill.add(blk, np.full(len(t), self.dt) if intervals is None else intervals, marks)
+        self._spill(blk, since, intervals, marks)
         return blk
+
+    def _smooth_marks(self, n: int, cuts, good) -> np.ndarray | None:
+        """--smooth: the backward pass's flag per sample (where the estimators restart, the bad
+        samples; :func:`.smooth.flags_of`), taken before the block updates the state."""
+        if self.spill is None:
+            return None
+        return flags_of(n, cuts, good, self.last_t is None or self.in_bad)
+
+    def _spill(self, blk: dict, since: np.ndarray, intervals, marks) -> None:
+        """--smooth: the block to disk for the backward pass, with each sample's interval as
+        the causal pass stepped it (dt on the fixed-dt path)."""
+        if marks is None:
+            return
+        blk["since"] = since
+        self.spill.add(blk, np.full(len(since), self.dt) if intervals is None else intervals, marks)
 
     def _good(self, t, x, u) -> np.ndarray | None:
         """None when every sample is usable (the common case: two maxima decide it; a NaN
