@@ -202,3 +202,19 @@ def test_cli_prints_the_smoothed_metrics(regular, capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["smooth"]["estimators"]["uio"]["order"] == 2
     assert "uio_smooth" in out["estimate_stats"] and "uio_smooth" in out["metrics"]
+
+
+def test_smoothed_beats_the_causal_uio_at_its_best_k(tmp_path):
+    """The issue's target on a quantised encoder (1 um at 10 kHz): the smoothed UIO's rms error
+    vs the true F at the causal optimum's k at least 10 % below the causal UIO's best over a
+    2^(1/2) grid of k (docs/replay.md: the full table)."""
+    scen = su.SCENARIOS["drive-10khz"].replace(duration=1.0, encoder_resolution=1e-6)
+    sim = su.simulate(scen)
+    path = write(tmp_path / "q.mcap", times(scen.samples), sim.measured_position, sim.voltage, sim.signals["force"])
+    rows = []
+    for k in (2.5e-4, 3.5e-4, 5e-4, 7e-4, 1e-3, 1.4e-3):
+        r = replay(path, ReplayOptions(estimators=("uio",), smooth=True, parameters=ReplayParameters(k=k)))
+        rows.append((r.metrics["uio"]["rms"], r.metrics["uio_smooth"]["rms"], k))
+    causal, smooth_at_best, k_best = min(rows)
+    assert rows[0][0] > causal < rows[-1][0]  # an interior optimum: the grid brackets it
+    assert smooth_at_best <= 0.9 * causal, (k_best, causal, smooth_at_best)
