@@ -25,7 +25,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from servo_cli import _core
-from servo_cli.common.errors import ServoCliError
+from servo_cli.common.errors import ServoCliError, named_os_error
 
 #: The estimators whose estimate is a known linear low-pass of F (the SMO's is not).
 SMOOTHABLE = ("uio", "eso", "ndo")
@@ -89,12 +89,18 @@ class SmoothSpill:
     def _file(self, i: int, key: str) -> str:
         return os.path.join(self._dir.name, f"{i}.{key}.npy")
 
+    def _save(self, i: int, key: str, value) -> None:
+        try:
+            np.save(self._file(i, key), np.asarray(value), allow_pickle=False)
+        except OSError as exc:  # e.g. ENOSPC in the temporary folder: named, one line in the CLI
+            raise named_os_error(exc, f"{self._dir.name} (--smooth's temporary blocks; set TMPDIR)") from None
+
     def add(self, block: dict, h: np.ndarray, flags: np.ndarray) -> None:
         i = len(self._keys)
         for key, value in block.items():
-            np.save(self._file(i, key), np.asarray(value), allow_pickle=False)
-        np.save(self._file(i, "_h"), h, allow_pickle=False)
-        np.save(self._file(i, "_flags"), flags, allow_pickle=False)
+            self._save(i, key, value)
+        self._save(i, "_h", h)
+        self._save(i, "_flags", flags)
         self._keys.append(tuple(block))
 
     def backward(self) -> None:
@@ -103,8 +109,7 @@ class SmoothSpill:
             h = np.load(self._file(i, "_h"))
             flags = np.load(self._file(i, "_flags"))
             for name, rf in passes.items():
-                np.save(self._file(i, smooth_name(name)), rf.run(np.load(self._file(i, name)), h, flags),
-                        allow_pickle=False)
+                self._save(i, smooth_name(name), rf.run(np.load(self._file(i, name)), h, flags))
 
     def blocks(self) -> Iterator[dict]:
         held = {name: 0.0 for name in self.filters}
