@@ -54,6 +54,7 @@ from servo_cli.replay.chain import (ESTIMATORS, EstimatorChain, apply_defaults, 
                                     needs_k, sigma_from_estimate)
 from servo_cli.replay.choose_k import HEAD_SAMPLES, choose_k, head_segments
 from servo_cli.replay.output import open_output, replay_metadata
+from servo_cli.replay.smooth import METHOD as SMOOTH_METHOD, SmoothSpill, check_smoothable, flags_of, smoothing_filters
 from servo_cli.replay.signals import (SignalRef, meta_float, paths_by_topic, resolve_parameters, resolve_scales,
                                       resolve_signals)
 from servo_cli.replay.timing import (GAP_THRESHOLD, JITTER_TOLERANCE, REGULAR_TOLERANCE, DtProbe, check_limits,
@@ -104,6 +105,9 @@ class ReplayOptions:
     start: float | None = None  # [s] from the log's start (its first replayed sample): the window's first time
     end: float | None = None  # [s] from the log's start: the window's last time (None: to the log's end)
     units: str | None = None  # "linear" or "rotary" (--units); None: the log's axis_units metadata
+    #: --smooth: also a zero-lag estimate ``<estimator>_smooth`` of each (linear) estimator:
+    #: its low-pass run again backward in time (replay/smooth.py, docs/replay.md)
+    smooth: bool = False
 
     @property
     def window(self) -> TimeWindow | None:
@@ -164,6 +168,8 @@ class ReplayResult:
     #: Where k came from and why: {"k", "source": "option" | "metadata" | "log", "reason", ...}
     #: (:func:`_k_choice`); None when no estimator needs k.
     k_choice: dict | None = None
+    #: --smooth: {"estimators": {name: {"column", "tau", "order"}}, "method"}; None without it.
+    smooth: dict | None = None
 
     def non_finite_message(self) -> str | None:
         """One line naming the estimators whose estimates are not finite, else None."""
@@ -198,6 +204,8 @@ class ReplayResult:
             "compensated_model": self.compensated_model,
             "k_choice": self.k_choice,
         }
+        if self.smooth is not None:
+            out["smooth"] = self.smooth
         if self.compensated_model:
             out["model_file"] = self.model_file
             out["model_force"] = self.model_force
@@ -562,17 +570,65 @@ def replay(
     paths: dict[str, list[str]] = {}  # filled once the topics are resolved; read by the factory
     with LogReader(path, decoder_factories=[field_path_factory(paths)]) as reader:
         setup = _setup(reader, options, paths)
-        writer = None if output is None else open_output(os.fspath(output), options.estimators,
+        filters = smoothing_filters(options.estimators, setup.params, options.uio_form) if options.smooth else {}
+        columns = tuple(options.estimators) + tuple(f"{n}_smooth" for n in filters)
+        writer = None if output is None else open_output(os.fspath(output), columns,
                                                          replay_metadata(path, setup.summary()),
                                                          truth=setup.truth is not None)
         run = _Run(with_position_limit(options, setup.units), setup.chain, setup.probe.dt, setup.scale, setup.gain,
                    setup.truth is not None, per_interval=setup.per_interval_only)
-        _stream(reader, setup.blocks, run, [f for f in (writer, sink) if f is not None], writer, keep, on_progress)
+        sinks = [f for f in (writer, sink) if f is not None]
+        if filters:
+            smoothed = _stream_smoothed(reader, setup.blocks, run, sinks, writer, keep, on_progress, filters,
+                                        options.t_min)
+        else:
+            _stream(reader, setup.blocks, run, sinks, writer, keep, on_progress)
         dropped = setup.blocks.dropped
         damage = getattr(reader, "damage", None)
     result = _result(path, output, options, setup, run, dropped, keep)
     result.damage = damage
+    if filters:
+        stats, metrics = smoothed
+        if result.estimate_stats is not None and stats.result() is not None:
+            result.estimate_stats.update(stats.result())
+        if result.metrics is not None and metrics is not None and metrics.result() is not None:
+            result.metrics.update(metrics.result())
+        result.smooth = {"estimators": {n: {"column": f"{n}_smooth", "tau": tau, "order": order}
+                                        for n, (tau, order) in filters.items()}, "method": SMOOTH_METHOD}
     return result
+
+
+def _stream_smoothed(reader, blocks, run, sinks, writer, keep, on_progress, filters, t_min):
+    """--smooth: the causal pass with every block spilled to disk, the backward pass over the
+    spilled blocks (last to first), then the blocks in forward order with ``<name>_smooth`` to
+    the sinks; returns the smoothed columns' statistics and metrics."""
+    names = [f"{n}_smooth" for n in filters]
+    stats = _Stats(names, t_min)
+    metrics = _Metrics(names, t_min) if run.metrics is not None else None
+    run.spill = SmoothSpill(filters)
+    try:
+        try:
+            _stream(reader, blocks, run, [], None, False, on_progress)
+            run.spill.backward()
+            for blk in run.spill.blocks():
+                since = blk.pop("since")
+                smooth = {n: blk[n] for n in names}
+                stats.add(since, smooth)
+                if metrics is not None:
+                    metrics.add(since, blk["truth"], smooth)
+                for f in sinks:
+                    f(blk)
+                if keep:
+                    run.kept.append(blk)
+            if writer is not None:
+                writer.close()
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
+    finally:
+        run.spill.close()
+    return stats, metrics
 
 
 def _first_uio_pass(path: str, options: ReplayOptions, params: dict) -> float:
@@ -780,6 +836,7 @@ class _Run:
         self.metrics = _Metrics(options.estimators, options.t_min) if has_truth else None
         self.stats = _Stats(options.estimators, options.t_min)
         self.non_finite: dict[str, int] = {}
+        self.spill: SmoothSpill | None = None  # --smooth (replay/smooth.py)
 
     def _reject(self, index: int, time: float, count: int, reason: str) -> None:
         last = self.rejected[-1] if self.rejected else None
@@ -810,10 +867,12 @@ class _Run:
         t, raw_x, raw_u, tr, steps = kept
         x = raw_x * self.scale
         u = raw_u * self.gain
-        outputs = self._estimate(t, x, u, steps)
+        outputs, intervals, marks = self._estimate(t, x, u, steps)
         self.samples += len(t)
         self.last_t = int(t[-1])
-        return self._score(t, x, u, tr, outputs)
+        blk, since = self._score(t, x, u, tr, outputs)
+        self._spill(blk, since, intervals, marks)
+        return blk
 
     def _drop_late(self, t, raw_x, raw_u, tr):
         """Timestamps that do not advance: dropped and reported (checked in full only when some
@@ -833,15 +892,17 @@ class _Run:
             return None
         return t, raw_x, raw_u, tr, np.diff(t)
 
-    def _estimate(self, t, x, u, steps) -> dict[str, np.ndarray]:
+    def _estimate(self, t, x, u, steps) -> tuple[dict[str, np.ndarray], np.ndarray | None, np.ndarray | None]:
         """The estimators over one block: the bad samples, the intervals (including the one from
         the previous block's last sample) and the timing path; one clean run in the common case,
-        else the good segments (restarted after gaps and bad spans, the last estimate held)."""
+        else the good segments (restarted after gaps and bad spans, the last estimate held).
+        -> the estimates, the intervals (None on the fixed-dt path) and --smooth's marks."""
         good = self._good(t, x, u)
         d = np.empty(len(t), np.int64)
         d[0] = int(round(self.dt_ns)) if self.last_t is None else int(t[0]) - self.last_t
         d[1:] = steps
         cuts, intervals = self._timing(t, d, good)
+        marks = self._smooth_marks(len(t), cuts, good)
         self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(t)
         if good is None and not self.in_bad and not len(cuts):
             outputs = self.chain.run(x, u, intervals)  # the common case: one clean run
@@ -852,11 +913,12 @@ class _Run:
         for name, f in outputs.items():
             self.held[name] = float(f[-1])
         self.in_bad = good is not None and not bool(good[-1])
-        return outputs
+        return outputs, intervals, marks
 
-    def _score(self, t, x, u, tr, outputs) -> dict:
+    def _score(self, t, x, u, tr, outputs) -> tuple[dict, np.ndarray]:
         """The output block, with the statistics, the non-finite counts and the metrics against
-        the truth added (``--t-min`` counts from the estimators' start, the window's first sample)."""
+        the truth added (``--t-min`` counts from the estimators' start, the window's first sample); and
+        those times since that start."""
         time = (t - self.t0) * 1e-9
         blk = {"log_time": t, "time": time, "position": x, "voltage": u, **outputs}
         since = time if self.first_t == self.t0 else (t - self.first_t) * 1e-9
@@ -868,7 +930,22 @@ class _Run:
         if tr is not None:
             self.metrics.add(since, tr, outputs)
             blk["truth"] = tr
-        return blk
+        return blk, since
+
+    def _smooth_marks(self, n: int, cuts, good) -> np.ndarray | None:
+        """--smooth: the backward pass's flag per sample (where the estimators restart, the bad
+        samples; :func:`.smooth.flags_of`), taken before the block updates the state."""
+        if self.spill is None:
+            return None
+        return flags_of(n, cuts, good, self.last_t is None or self.in_bad)
+
+    def _spill(self, blk: dict, since: np.ndarray, intervals, marks) -> None:
+        """--smooth: the block to disk for the backward pass, with each sample's interval as
+        the causal pass stepped it (dt on the fixed-dt path)."""
+        if marks is None:
+            return
+        blk["since"] = since
+        self.spill.add(blk, np.full(len(since), self.dt) if intervals is None else intervals, marks)
 
     def _good(self, t, x, u) -> np.ndarray | None:
         """None when every sample is usable (the common case: two maxima decide it; a NaN
@@ -956,6 +1033,8 @@ def _check_options(options: ReplayOptions) -> None:
         options.window.check()
     if options.compensate_model and options.model is None:
         raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
+    if options.smooth:
+        check_smoothable(options.estimators)
     if options.uio_form not in UIO_FORMS:
         raise ServoCliError(f"unknown UIO form {options.uio_form!r}: choose position or velocity")
     unknown = [e for e in options.estimators if e not in ESTIMATORS]
