@@ -23,12 +23,24 @@ HEAVY = ("matplotlib", "scipy", "pyarrow", "fsspec", "dask", "distributed", "mca
 HIGH_STAGES = ("servo_cli.sim", "servo_cli.replay", "servo_cli.identify", "servo_cli.tune", "servo_cli.export")
 
 
+def _package_root() -> str:
+    """The folder holding the ``servo_cli`` that has its extension built in, as a user's
+    installation does: the source tree in a development set-up (the extension copied into it),
+    site-packages when the package is installed (CI: the source tree there has no extension, and
+    ``servo_cli`` run from it looks for the installed one through ``importlib.metadata``, which a
+    user's installation never does)."""
+    from servo_cli import _core
+
+    return os.path.dirname(os.path.dirname(os.path.abspath(_core.__file__)))
+
+
 def _modules_after(code: str) -> set[str]:
-    """The modules a fresh interpreter holds after running ``code`` (the last stdout line)."""
+    """The modules a fresh interpreter holds after running ``code`` (the last stdout line), with
+    the package as a user's installation has it (:func:`_package_root`), run outside the tree."""
     script = code + "\nimport sys, json\nprint()\nprint(json.dumps(sorted(sys.modules)))\n"
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True, text=True,
-                          check=True)
+    env = dict(os.environ, PYTHONPATH=_package_root() + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", script], cwd=os.path.dirname(LOG), env=env, capture_output=True,
+                          text=True, check=True)
     return set(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
