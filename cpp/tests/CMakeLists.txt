@@ -15,7 +15,8 @@ set(SERVO_UIO_TESTS
   test_plant_independent
   test_position_force_map
   test_axis_twin
-  test_reverse_filter)
+  test_reverse_filter
+  test_online_identifier)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)
