@@ -23,6 +23,7 @@ using namespace servo_uio;
 // --- identification kernels (cpp/python/identify_kernels.cpp) ---------------------------------
 void bind_identify_kernels(py::module_& m);
 void bind_twin(py::module_& m);  // cpp/python/twin.cpp
+void bind_online_identifier(py::module_& m);  // cpp/python/online_identifier.cpp
 // ------------------------------------------------------------------------------------------------
 using Scalar = double;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
@@ -654,5 +655,6 @@ of each segment. Returns the smoothed values, in forward order.)pbdoc")
   // --- identification kernels (cpp/python/identify_kernels.cpp) -------------------------------
   bind_identify_kernels(m);
   bind_twin(m);
+  bind_online_identifier(m);
   // ----------------------------------------------------------------------------------------------
 }

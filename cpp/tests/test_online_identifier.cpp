@@ -1,6 +1,7 @@
 // OnlineIdentifier (online_identifier.hpp) on a synthetic axis with known b, a, Fc, offset:
 // the position in closed form (a sum of sines, its exact derivatives), the voltage from the
-// model u = b x'' - a x' + Fc sign(x') + offset at the midpoint of each interval (held over it).
+// model u = b x'' - a x' + Fc sign(x') + offset at the midpoint of each interval, applied from
+// the interval's first sample on (held over it).
 // Checks: convergence within 0.5 % (double and float, nominal and jittered clock), float vs
 // double within 1 %, 10^7 float steps with long standstills (D > 0, finite, estimates hold),
 // validation failures.
@@ -43,23 +44,30 @@ struct Axis {
 };
 
 template <typename Scalar>
-typename OnlineIdentifier<Scalar>::Estimates converge(bool jitter, double seconds) {
+typename OnlineIdentifier<Scalar>::Estimates converge(bool jitter, double seconds, bool asymmetric = false) {
   typename OnlineIdentifier<Scalar>::Params p;
+  if (asymmetric) {
+    p.friction = OnlineIdentifier<Scalar>::Friction::asymmetric;
+    p.offset = false;
+  }
   const double dt = 1e-4;
   p.dt = Scalar(dt);
   p.k = Scalar(5e-3);
   OnlineIdentifier<Scalar> id(p);
   Axis axis;
+  auto interval = [&](long i) {  // the interval that ends at sample i
+    const double h = jitter ? dt * (1.0 + 0.3 * std::sin(0.37 * static_cast<double>(i)) * std::cos(1.3 * static_cast<double>(i))) : dt;
+    return static_cast<double>(static_cast<Scalar>(h));
+  };
   double t = 0;
-  id.step(static_cast<Scalar>(axis.x(0)), static_cast<Scalar>(axis.u(0)));
+  id.step(static_cast<Scalar>(axis.x(0)), static_cast<Scalar>(axis.u(0.5 * interval(1))));
   const long n = static_cast<long>(seconds / dt);
   for (long i = 1; i <= n; ++i) {
-    const double h = jitter ? dt * (1.0 + 0.3 * std::sin(0.37 * static_cast<double>(i)) * std::cos(1.3 * static_cast<double>(i))) : dt;
-    const double hs = static_cast<double>(static_cast<Scalar>(h));
-    const double um = axis.u(t + 0.5 * hs);
-    t += hs;
-    if (jitter) id.step(static_cast<Scalar>(axis.x(t)), static_cast<Scalar>(um), static_cast<Scalar>(h));
-    else id.step(static_cast<Scalar>(axis.x(t)), static_cast<Scalar>(um));
+    const double h = interval(i);
+    t += h;
+    const double u_next = axis.u(t + 0.5 * interval(i + 1));  // applied from t on
+    if (jitter) id.step(static_cast<Scalar>(axis.x(t)), static_cast<Scalar>(u_next), static_cast<Scalar>(h));
+    else id.step(static_cast<Scalar>(axis.x(t)), static_cast<Scalar>(u_next));
   }
   CHECK(id.excited());
   const auto e = id.estimates();
@@ -71,6 +79,11 @@ typename OnlineIdentifier<Scalar>::Estimates converge(bool jitter, double second
               static_cast<double>(se.offset));
   CHECK_NEAR(e.b, B, 0.005 * std::fabs(B));
   CHECK_NEAR(e.a, A, 0.005 * std::fabs(A));
+  if (asymmetric) {  // Fc sign(v) + offset: the levels Fc + offset (v > 0) and Fc - offset (v < 0)
+    CHECK_NEAR(e.friction_coulomb_positive, FC + OFFSET, 0.005 * (FC + OFFSET));
+    CHECK_NEAR(e.friction_coulomb_negative, FC - OFFSET, 0.005 * (FC - OFFSET));
+    return e;
+  }
   CHECK_NEAR(e.friction_coulomb, FC, 0.005 * FC);
   CHECK_NEAR(e.offset, OFFSET, 0.005 * OFFSET);
   return e;
@@ -86,7 +99,7 @@ void long_run_with_standstills() {
   Id id(p);
   const double dt = 1e-4, w1 = 2 * kPi * 2.0, w2 = 2 * kPi * 5.0, c1 = 0.04, c2 = 0.01;
   auto x = [&](double t) { return t >= 1.0 ? 0.0 : c1 * (1 - std::cos(w1 * t)) + c2 * (1 - std::cos(w2 * t)); };
-  auto u = [&](double t) {
+  auto u = [&](double t) {  // wraps at the cycle's end (5 s) to its start
     if (t >= 1.0) return OFFSET;
     const double v = c1 * w1 * std::sin(w1 * t) + c2 * w2 * std::sin(w2 * t);
     const double acc = c1 * w1 * w1 * std::cos(w1 * t) + c2 * w2 * w2 * std::cos(w2 * t);
@@ -96,11 +109,11 @@ void long_run_with_standstills() {
   bool all_positive = true, all_finite = true, held = true;
   double max_trace = 0;
   Id::Estimates at_rest{};
-  id.step(0.0f, static_cast<float>(OFFSET));
+  id.step(0.0f, static_cast<float>(u(0.5 * dt)));
   for (long n = 1; n <= 10000000L; ++n) {
     const long m = n % cycle;
     const double t = static_cast<double>(m) * dt;
-    id.step(static_cast<float>(40.0 * x(t)) / 40.0f, static_cast<float>(u(t - 0.5 * dt < 0 ? 0 : t - 0.5 * dt)));
+    id.step(static_cast<float>(x(t)), static_cast<float>(u(t + 0.5 * dt >= 5.0 ? 0.0 : t + 0.5 * dt)));
     if (m == 15000) at_rest = id.estimates();  // 0.5 s into the standstill
     if (m == cycle - 1) {
       const auto e = id.estimates();
@@ -186,6 +199,7 @@ int main() {
   const auto d = converge<double>(false, 20.0);
   const auto f = converge<float>(false, 20.0);
   converge<double>(true, 20.0);
+  converge<double>(false, 20.0, true);
   CHECK_NEAR(f.b, d.b, 0.01 * std::fabs(d.b));
   CHECK_NEAR(f.a, d.a, 0.01 * std::fabs(d.a));
   CHECK_NEAR(f.friction_coulomb, d.friction_coulomb, 0.01 * std::fabs(d.friction_coulomb));

@@ -6,8 +6,9 @@
 /// solved by recursive least squares with exponential forgetting in Bierman's UD form.
 ///
 /// Regressors: the double-pole chains of identification_filters.hpp (`DoublePoleChain`): the
-/// position with the linear hold (s^2 H x, s H x), the voltage with the zero hold (H u: the
-/// value passed to `step` is the one held over the interval that ends at this sample), the
+/// position with the linear hold (s^2 H x, s H x), the voltage with the zero hold (H u; the
+/// voltage passed to `step` is the one applied from this sample on, the logs' and the
+/// estimators' convention, so the chain takes the previous sample's voltage), the
 /// friction column(s) H[sign(v)] (zero hold) and H[1] (zero hold) for the offset. The velocity
 /// v = s/(k_v s+1)^2 x comes from a short chain with k_v = dt (online: read at the current sample,
 /// a lag of 2 k_v; no look-ahead).
@@ -45,6 +46,7 @@ namespace servo_uio {
 template <typename Scalar>
 class OnlineIdentifier {
  public:
+  using Chain = DoublePoleChain<Scalar>;
   enum class Friction { coulomb, asymmetric };
   static constexpr int kMaxParameters = 4;
 
@@ -67,7 +69,6 @@ class OnlineIdentifier {
   };
 
   static Status validate(const Params& p) noexcept {
-    using Chain = DoublePoleChain<Scalar>;
     const Status chain = Chain::validate(typename Chain::Params{p.k, p.dt, Chain::Hold::linear});
     if (!chain) return chain;
     if (!(is_positive(p.forgetting) && p.forgetting <= Scalar(1))) return Status::invalid("forgetting", "in (0, 1]");
@@ -94,7 +95,6 @@ class OnlineIdentifier {
     if (!s) return s;
     params_ = p;
     n_ = parameter_count(p);
-    using Chain = DoublePoleChain<Scalar>;
     position_.set_params({p.k, p.dt, Chain::Hold::linear});
     voltage_.set_params({p.k, p.dt, Chain::Hold::zero});
     for (int j = 0; j < 2; ++j) friction_[j].set_params({p.k, p.dt, Chain::Hold::zero});
@@ -117,13 +117,14 @@ class OnlineIdentifier {
     updates_ = 0;
   }
 
-  /// One sample on the nominal clock: `position` at this sample, `voltage` held over the
-  /// interval that ends here. Returns true when the row was used (|v| > min_speed).
+  /// One sample on the nominal clock: `position` at this sample, `voltage` applied from this
+  /// sample on (held until the next). Returns true when the row was used (|v| > min_speed).
   bool step(Scalar position, Scalar voltage) noexcept {
     if (!begin(position, voltage)) return false;
     position_.step(position);
     velocity_.step(position);
-    voltage_.step(voltage);
+    voltage_.step(held_voltage_);
+    held_voltage_ = voltage;
     const Scalar s = friction_input(0), t = friction_input(1);
     friction_[0].step(s);
     friction_[1].step(t);
@@ -134,7 +135,6 @@ class OnlineIdentifier {
   /// discretised exactly over it. Returns false (and changes nothing) when dt is not in
   /// (0, 2 k_v] (k_v = the nominal dt; DoublePoleChain::interval_ok).
   bool step(Scalar position, Scalar voltage, Scalar dt) noexcept {
-    using Chain = DoublePoleChain<Scalar>;
     if (!Chain::interval_ok(params_.dt, dt)) return false;
     if (!begin(position, voltage)) return false;
     typename Chain::Interval linear, held, vlinear, vheld;
@@ -142,7 +142,8 @@ class OnlineIdentifier {
     Chain::discretise(params_.dt, dt, vlinear, vheld);
     position_.step(position, linear);
     velocity_.step(position, vlinear);
-    voltage_.step(voltage, held);
+    voltage_.step(held_voltage_, held);
+    held_voltage_ = voltage;
     const Scalar s = friction_input(0), t = friction_input(1);
     friction_[0].step(s, held);
     friction_[1].step(t, held);
@@ -192,6 +193,7 @@ class OnlineIdentifier {
     position_.reset(position);
     velocity_.reset(position);
     voltage_.reset(voltage);
+    held_voltage_ = voltage;
     friction_[0].reset(Scalar(0));
     friction_[1].reset(friction_input(1));  // the offset column at rest: 1 (coulomb)
     started_ = true;
@@ -268,6 +270,7 @@ class OnlineIdentifier {
   Scalar theta_[kMaxParameters]{};
   Scalar u_[kMaxParameters][kMaxParameters]{};
   Scalar d_[kMaxParameters]{};
+  Scalar held_voltage_{0};
   Scalar sigma2_{0}, weight_{0};
   bool started_{false};
   long long updates_{0};
