@@ -22,7 +22,7 @@ void check(const Status& s) {
   if (!s) throw py::value_error(std::string("invalid parameter '") + s.parameter + "': must be " + s.requirement);
 }
 
-Id make(double k, double dt, double forgetting, const std::string& friction, bool offset, double min_speed, double p0,
+Id make(double k, double dt, double forgetting, const std::string& friction, bool offset, double min_speed, double max_low_weight, double p0,
         double trace_bound, double excited_ratio) {
   Id::Params p;
   p.k = k;
@@ -33,6 +33,7 @@ Id make(double k, double dt, double forgetting, const std::string& friction, boo
   else throw py::value_error("invalid parameter 'friction': must be 'coulomb' or 'asymmetric'");
   p.offset = offset;
   p.min_speed = min_speed;
+  p.max_low_weight = max_low_weight;
   p.p0 = p0;
   p.trace_bound = trace_bound;
   p.excited_ratio = excited_ratio;
@@ -145,10 +146,10 @@ void bind_online_identifier(py::module_& m) {
 
 The regression of identify, H u = b s^2 H x - a s H x + Fc H[sign v] + offset H[1], H = 1/(ks+1)^2,
 solved by recursive least squares with exponential forgetting `forgetting` in Bierman's UD form.
-Rows only while |v| > min_speed; a step forgets only while trace(P) <= trace_bound (anti-windup).
+Rows only while |v| > min_speed and H[|v| <= min_speed] <= max_low_weight; a step forgets only while trace(P) <= trace_bound (anti-windup).
 friction: "coulomb" (with `offset`) or "asymmetric" (per-direction levels; offset must be False).)pbdoc")
       .def(py::init(&make), py::arg("k"), py::arg("dt"), py::arg("forgetting") = 0.9999, py::arg("friction") = "coulomb",
-           py::arg("offset") = true, py::arg("min_speed") = 1e-4, py::arg("p0") = 1e6, py::arg("trace_bound") = 1e8,
+           py::arg("offset") = true, py::arg("min_speed") = 1e-4, py::arg("max_low_weight") = 0.1, py::arg("p0") = 1e6, py::arg("trace_bound") = 1e8,
            py::arg("excited_ratio") = 1e-3)
       .def("reset", &Id::reset, "Restarts (parameters kept): theta = 0, P = p0 I; the next sample seeds the chains.")
       .def(

@@ -10,8 +10,9 @@
 /// voltage passed to `step` is the one applied from this sample on, the logs' and the
 /// estimators' convention, so the chain takes the previous sample's voltage), the
 /// friction column(s) H[sign(v)] (zero hold) and H[1] (zero hold) for the offset. The velocity
-/// v = s/(k_v s+1)^2 x comes from a short chain with k_v = dt (online: read at the current sample,
-/// a lag of 2 k_v; no look-ahead).
+/// v = s/(k_v s+1)^2 x comes from a short chain with k_v = dt, read two samples later (its group
+/// delay 2 k_v), as in identify: the rows are those of the sample two back (a latency of 2 dt),
+/// their friction inputs held over each interval at the velocity at its start.
 ///
 /// Friction: `coulomb` (Fc sign(v), plus the offset when `offset` is on) or `asymmetric`
 /// (per-direction levels Fc+ [v>0] - Fc- [v<0]; they carry the offset, so `offset` must be off:
@@ -23,8 +24,10 @@
 /// multiplied by beta_{j-1}/(beta_j lambda) with 0 < beta_{j-1} <= beta_j). This is the float
 /// remedy.
 ///
-/// Anti-windup: two guards. (1) Rows are taken only while |v| > min_speed (identify's
-/// selection near zero velocity; the friction model is invalid there), so at standstill nothing
+/// Anti-windup: two guards. (1) Rows are taken only while |v| > min_speed and at most
+/// max_low_weight of the row's filtered weight H[|v| <= min_speed] comes from low speed
+/// (identify's selection near zero velocity: the friction model is invalid there, sticking),
+/// so at standstill nothing
 /// is updated and the estimates hold exactly. (2) A bounded trace: a step forgets (lambda < 1)
 /// only while trace(P) <= trace_bound; above it lambda = 1 for that step. Chosen over directional
 /// forgetting because it is O(n^2) with n <= 5, needs no extra state, and gives a hard bound on
@@ -57,6 +60,7 @@ class OnlineIdentifier {
     Friction friction{Friction::coulomb};
     bool offset{true};                     ///< offset column H[1] (coulomb only)
     Scalar min_speed{Scalar(1e-4)};        ///< rows only while |v| > min_speed (>= 0)
+    Scalar max_low_weight{Scalar(0.1)};    ///< and H[|v| <= min_speed] <= this, in [0, 1) (identify's 0.1)
     Scalar p0{Scalar(1e6)};                ///< initial covariance P = p0 I (> 0)
     Scalar trace_bound{Scalar(1e8)};       ///< forget only while trace(P) <= bound (>= n p0)
     Scalar excited_ratio{Scalar(1e-3)};    ///< excited when every P_ii < ratio p0, in (0, 1)
@@ -75,6 +79,8 @@ class OnlineIdentifier {
     if (p.friction == Friction::asymmetric && p.offset)
       return Status::invalid("offset", "off with friction asymmetric (the levels carry it)");
     if (!(is_finite(p.min_speed) && p.min_speed >= Scalar(0))) return Status::invalid("min_speed", "finite and >= 0");
+    if (!(p.max_low_weight >= Scalar(0) && p.max_low_weight < Scalar(1)))
+      return Status::invalid("max_low_weight", "in [0, 1)");
     if (!is_positive(p.p0)) return Status::invalid("p0", "finite and > 0");
     const int n = parameter_count(p);
     if (!(is_finite(p.trace_bound) && p.trace_bound >= Scalar(n) * p.p0))
@@ -98,6 +104,7 @@ class OnlineIdentifier {
     position_.set_params({p.k, p.dt, Chain::Hold::linear});
     voltage_.set_params({p.k, p.dt, Chain::Hold::zero});
     for (int j = 0; j < 2; ++j) friction_[j].set_params({p.k, p.dt, Chain::Hold::zero});
+    low_.set_params({p.k, p.dt, Chain::Hold::zero});
     velocity_.set_params({p.dt, p.dt, Chain::Hold::linear});
     reset();
     return s;
@@ -118,16 +125,15 @@ class OnlineIdentifier {
   }
 
   /// One sample on the nominal clock: `position` at this sample, `voltage` applied from this
-  /// sample on (held until the next). Returns true when the row was used (|v| > min_speed).
+  /// sample on (held until the next). Returns true when a row was used.
   bool step(Scalar position, Scalar voltage) noexcept {
     if (!begin(position, voltage)) return false;
-    position_.step(position);
+    const Scalar v_previous = velocity_.derivative();
     velocity_.step(position);
-    voltage_.step(held_voltage_);
-    held_voltage_ = voltage;
-    const Scalar s = friction_input(0), t = friction_input(1);
-    friction_[0].step(s);
-    friction_[1].step(t);
+    push(position, voltage, params_.dt);
+    position_.step(xd_[2]);
+    voltage_.step(ud_[2]);
+    advance_held(v_previous, nullptr);
     return update();
   }
 
@@ -138,15 +144,14 @@ class OnlineIdentifier {
     if (!Chain::interval_ok(params_.dt, dt)) return false;
     if (!begin(position, voltage)) return false;
     typename Chain::Interval linear, held, vlinear, vheld;
-    Chain::discretise(params_.k, dt, linear, held);
     Chain::discretise(params_.dt, dt, vlinear, vheld);
-    position_.step(position, linear);
+    const Scalar v_previous = velocity_.derivative();
     velocity_.step(position, vlinear);
-    voltage_.step(held_voltage_, held);
-    held_voltage_ = voltage;
-    const Scalar s = friction_input(0), t = friction_input(1);
-    friction_[0].step(s, held);
-    friction_[1].step(t, held);
+    push(position, voltage, dt);
+    Chain::discretise(params_.k, hd_[2], linear, held);
+    position_.step(xd_[2], linear);
+    voltage_.step(ud_[2], held);
+    advance_held(v_previous, &held);
     return update();
   }
 
@@ -193,25 +198,60 @@ class OnlineIdentifier {
     position_.reset(position);
     velocity_.reset(position);
     voltage_.reset(voltage);
-    held_voltage_ = voltage;
+    for (int i = 0; i < 3; ++i) {
+      xd_[i] = position;
+      ud_[i] = voltage;
+      hd_[i] = params_.dt;
+    }
     friction_[0].reset(Scalar(0));
-    friction_[1].reset(friction_input(1));  // the offset column at rest: 1 (coulomb)
+    friction_[1].reset(friction_input(1, Scalar(0)));  // the offset column at rest: 1 (coulomb)
+    low_.reset(Scalar(1));                              // at rest before the first sample
     started_ = true;
     return false;
   }
 
-  // The held friction inputs over the interval ending at this sample, from the velocity at its
-  // start (the previous sample's estimate): coulomb sign(v) and (offset) 1; asymmetric [v>0],
-  // -[v<0].
-  Scalar friction_input(int j) const noexcept {
-    const Scalar v = velocity_.derivative();
+  // The delay line: xd_[0] = x_n, xd_[1] = x_{n-1}, xd_[2] = x_{n-2}; ud_[i] the voltage held over
+  // the interval ending at the sample of xd_[i] (u_{n-1}, u_{n-2}, u_{n-3}); hd_[i] its length.
+  void push(Scalar position, Scalar voltage, Scalar dt) noexcept {
+    xd_[2] = xd_[1];
+    xd_[1] = xd_[0];
+    xd_[0] = position;
+    ud_[2] = ud_[1];
+    ud_[1] = ud_[0];
+    ud_[0] = held_voltage_;
+    hd_[2] = hd_[1];
+    hd_[1] = hd_[0];
+    hd_[0] = dt;
+    held_voltage_ = voltage;
+  }
+
+  // The friction and low-speed chains over the delayed interval (t_{n-3}, t_{n-2}], held at
+  // their values at its start: the velocity estimate of the previous sample (read two samples
+  // later, it estimates the velocity at t_{n-3}).
+  void advance_held(Scalar v_start, const typename Chain::Interval* held) noexcept {
+    const Scalar s0 = friction_input(0, v_start), s1 = friction_input(1, v_start);
+    const Scalar low = std::fabs(v_start) > params_.min_speed ? Scalar(0) : Scalar(1);
+    if (held) {
+      friction_[0].step(s0, *held);
+      friction_[1].step(s1, *held);
+      low_.step(low, *held);
+    } else {
+      friction_[0].step(s0);
+      friction_[1].step(s1);
+      low_.step(low);
+    }
+  }
+
+  // The held friction inputs: coulomb sign(v) and (offset) 1; asymmetric [v>0], -[v<0].
+  Scalar friction_input(int j, Scalar v) const noexcept {
     if (params_.friction == Friction::coulomb) return j == 0 ? sign(v) : Scalar(1);
     return j == 0 ? (v > Scalar(0) ? Scalar(1) : Scalar(0)) : (v < Scalar(0) ? Scalar(-1) : Scalar(0));
   }
 
   bool update() noexcept {
-    const Scalar v = velocity_.derivative();
-    if (!(std::fabs(v) > params_.min_speed)) return false;
+    // identify's selection: the row at t_{n-2} (its velocity: the current estimate) only while
+    // the axis moves and at most max_low_weight of its filtered weight comes from |v| <= min_speed.
+    if (!(std::fabs(velocity_.derivative()) > params_.min_speed && low_.second() <= params_.max_low_weight)) return false;
     Scalar phi[kMaxParameters]{};
     phi[0] = position_.second_derivative();
     phi[1] = -position_.derivative();
@@ -267,6 +307,8 @@ class OnlineIdentifier {
   int n_{4};
   DoublePoleChain<Scalar> position_, velocity_, voltage_;
   DoublePoleChain<Scalar> friction_[2];
+  DoublePoleChain<Scalar> low_;  ///< H[|v| <= min_speed]: the share of a row's weight at low speed
+  Scalar xd_[3]{}, ud_[3]{}, hd_[3]{};
   Scalar theta_[kMaxParameters]{};
   Scalar u_[kMaxParameters][kMaxParameters]{};
   Scalar d_[kMaxParameters]{};
