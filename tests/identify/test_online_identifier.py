@@ -1,0 +1,122 @@
+"""_core.OnlineIdentifier (cpp/include/servo_uio/online_identifier.hpp) against offline identify and
+against the forgetting's theory.
+
+- On a log of the independent closed-form simulator (exact_axis: Coulomb friction with sticking,
+  a PD loop, a 0.1 um encoder), the final online estimates are within 2 % (b) and 3 % (a, the
+  Coulomb level) of offline ``identify`` with the same friction model and the same k.
+- A payload change (b +30 %) on a closed-form axis (a sum of sines, the voltage from the model at
+  each interval's midpoint): the estimate of b tracks; the time to come within 5 % matches the
+  exponential-forgetting prediction lambda^n = 0.05 b_new / (0.3 b_old) (old rows' weight
+  fraction lambda^n under uniform excitation).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import exact_axis
+from servo_cli import _core
+from servo_cli.identify.identify import IdentifyOptions, identify
+
+
+@pytest.fixture(scope="module")
+def exact_log(tmp_path_factory):
+    run = exact_axis.simulate(exact_axis.Axis(), dt=1e-3, duration=20.0, resolution=1e-7)
+    path = tmp_path_factory.mktemp("online") / "exact.mcap"
+    exact_axis.write(path, run, sample_time=1e-3)
+    return path, run
+
+
+@pytest.mark.parametrize("forgetting", [1.0, 0.9999])
+def test_final_estimates_match_offline_identify(exact_log, forgetting):
+    path, run = exact_log
+    offline = identify(path, IdentifyOptions(friction="coulomb"))
+    online = _core.OnlineIdentifier(k=offline.k, dt=offline.dt, forgetting=forgetting, min_speed=offline.min_speed)
+    r = online.run(run.position, run.voltage)
+    p, q = r["parameters"], offline.parameters
+    assert set(p) == {"b", "a", "friction_coulomb", "offset"}
+    assert r["excited"]
+    assert abs(p["b"] / q["b"] - 1) < 0.02
+    assert abs(p["a"] / q["a"] - 1) < 0.03
+    assert abs(p["friction_coulomb"] / q["friction_coulomb"] - 1) < 0.03
+    assert abs(p["offset"] - q["offset"]) < 0.03 * q["friction_coulomb"]
+    # against the truth too (the simulator's parameters)
+    truth = exact_axis.truth(exact_axis.Axis())
+    assert abs(p["b"] / truth["b"] - 1) < 0.02
+    assert abs(p["a"] / truth["a"] - 1) < 0.03
+    # standard errors: positive and small against the values
+    for name, se in r["stderr"].items():
+        assert 0 < se < 0.05 * abs(q["friction_coulomb"] if name == "offset" else q[name])
+
+
+def test_state_carries_over_chunks_and_traces(exact_log):
+    _, run = exact_log
+    whole = _core.OnlineIdentifier(k=1e-2, dt=1e-3).run(run.position, run.voltage, traces=True)
+    chunked = _core.OnlineIdentifier(k=1e-2, dt=1e-3)
+    h = len(run.position) // 3
+    chunked.run(run.position[:h], run.voltage[:h])
+    last = chunked.run(run.position[h:], run.voltage[h:])
+    assert last["parameters"] == whole["parameters"]
+    t = whole["traces"]
+    assert t["names"] == ["b", "a", "friction_coulomb", "offset"]
+    assert t["parameters"].shape == (len(run.position), 4)
+    assert list(t["parameters"][-1]) == [whole["parameters"][n] for n in t["names"]]
+    # per-interval run on a regular clock equals the nominal one (to rounding)
+    dt = np.full(len(run.position), 1e-3)
+    per = _core.OnlineIdentifier(k=1e-2, dt=1e-3).run(run.position, run.voltage, dt=dt)
+    for n, v in whole["parameters"].items():
+        assert per["parameters"][n] == pytest.approx(v, rel=1e-9)
+
+
+def test_bad_parameters_and_intervals():
+    with pytest.raises(ValueError, match="forgetting"):
+        _core.OnlineIdentifier(k=1e-2, dt=1e-3, forgetting=1.5)
+    with pytest.raises(ValueError, match="friction"):
+        _core.OnlineIdentifier(k=1e-2, dt=1e-3, friction="stribeck")
+    with pytest.raises(ValueError, match="offset"):
+        _core.OnlineIdentifier(k=1e-2, dt=1e-3, friction="asymmetric")
+    with pytest.raises(ValueError, match="'k'"):
+        _core.OnlineIdentifier(k=1e-4, dt=1e-3)
+    oi = _core.OnlineIdentifier(k=1e-2, dt=1e-3)
+    with pytest.raises(ValueError, match=r"dt\[2\]"):
+        oi.run(np.zeros(4), np.zeros(4), dt=np.array([1e-3, 1e-3, 5e-3, 1e-3]))
+    assert oi.updates == 0  # a refused run changes nothing
+
+
+B, A, FC, OFFSET = 2.0, -3.0, 0.8, 0.2
+
+
+def _payload_axis(dt, t_switch, duration, b_after):
+    """x = a sum of sines (closed form); u_n applied over [t_n, t_n+1), the model at the midpoint."""
+    c = np.array([0.05, 0.02, 0.008])
+    w = 2 * math.pi * np.array([1.3, 3.1, 7.3])
+    p = np.array([0.0, 0.7, 1.9])
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    x = np.sin(np.outer(t, w) + p) @ c
+    tm = t + dt / 2
+    v = np.cos(np.outer(tm, w) + p) @ (c * w)
+    acc = -np.sin(np.outer(tm, w) + p) @ (c * w * w)
+    b = np.where(tm < t_switch, B, b_after)
+    u = b * acc - A * v + FC * np.sign(v) + OFFSET
+    return t, x, u
+
+
+def test_payload_change_tracked_as_the_forgetting_predicts():
+    dt, t_switch, lam = 1e-4, 4.0, 0.9999
+    b_after = 1.3 * B
+    t, x, u = _payload_axis(dt, t_switch, 8.0, b_after)
+    oi = _core.OnlineIdentifier(k=5e-3, dt=dt, forgetting=lam)
+    r = oi.run(x, u, traces=True)
+    b_hat = r["traces"]["parameters"][:, 0]
+    before = t < t_switch
+    assert abs(b_hat[before][-1] / B - 1) < 0.005  # converged before the change
+    assert abs(r["parameters"]["b"] / b_after - 1) < 0.005  # and after it
+    outside = np.abs(b_hat / b_after - 1) > 0.05
+    last_outside = np.nonzero(outside)[0][-1]
+    track = t[last_outside + 1] - t_switch
+    # old rows' weight fraction lambda^n: b_hat ~ b_new - 0.3 b_old lambda^n
+    predicted = math.log(0.05 * b_after / (0.3 * B)) / math.log(lam) * dt
+    print(f"payload +30 %: b within 5 % after {track:.3f} s (predicted {predicted:.3f} s, lambda {lam}, dt {dt})")
+    assert 0.85 * predicted < track < 1.15 * predicted
