@@ -95,12 +95,11 @@ py::dict run(Id& id, const Array& position, const Array& voltage, const py::obje
     Id local = id;
     for (py::ssize_t i = 0; i < n; ++i) {
       if (per_interval) {
-        if (i > 0 && !Id::Chain::interval_ok(local.params().dt, h[i])) {
+        if (!Id::Chain::interval_ok(local.params().dt, h[i])) {
           bad = i;
           break;
         }
-        if (i == 0) local.step(x[i], u[i]);
-        else local.step(x[i], u[i], h[i]);
+        local.step(x[i], u[i], h[i]);
       } else {
         local.step(x[i], u[i]);
       }
@@ -152,6 +151,7 @@ friction: "coulomb" (with `offset`) or "asymmetric" (per-direction levels; offse
            py::arg("offset") = true, py::arg("min_speed") = 1e-4, py::arg("max_low_weight") = 0.1, py::arg("p0") = 1e6, py::arg("trace_bound") = 1e8,
            py::arg("excited_ratio") = 1e-3)
       .def("reset", &Id::reset, "Restarts (parameters kept): theta = 0, P = p0 I; the next sample seeds the chains.")
+      .def("restart", &Id::restart, "Restarts the filters only (after a gap): estimates and covariance kept.")
       .def(
           "step", [](Id& id, double x, double u, py::object dt) {
             if (dt.is_none()) return id.step(x, u);
@@ -160,7 +160,8 @@ friction: "coulomb" (with `offset`) or "asymmetric" (per-direction levels; offse
           py::arg("position"), py::arg("voltage"), py::arg("dt") = py::none(),
           "One sample (voltage held over the interval ending here; dt: that interval's own length). True when the row was used.")
       .def("run", &run, py::arg("position"), py::arg("voltage"), py::arg("dt") = py::none(), py::arg("traces") = false,
-           "Runs over arrays in C++ (dt: each sample's own interval, dt[0] ignored). Returns {'parameters', 'stderr',\n"
+           "Runs over arrays in C++ (dt: the interval ending at each sample, in (0, 2 dt]; the first\n"
+           "sample after construction, reset or restart only seeds the filters). Returns {'parameters', 'stderr',\n"
            "'excited', 'updates'} (identify's names) and with traces=True 'traces': {'names', 'parameters' (n x p),\n"
            "'stderr' (n x p), 'excited' (n)}. The state carries over calls.")
       .def_property_readonly("parameters", [](const Id& id) { return as_dict(id, id.estimates()); }, "The estimates (identify's names).")

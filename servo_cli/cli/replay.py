@@ -16,6 +16,7 @@ from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
 from servo_cli.replay.pipeline import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.output import output_kind
+from servo_cli.replay.online import DEFAULT_FORGETTING, OnlineIdentification
 from servo_cli.replay.fleet import write_summary
 from servo_cli.cli.options import (check_summary, fail_if_any_failed, parallel_options, parse_estimators, units_option,
                                    window_options)
@@ -102,19 +103,29 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
               help="A sample with |voltage| (after the gain) above this is bad, likewise.")
 @window_options("Replay")
 @units_option()
+@click.option("--online-identify", is_flag=True,
+              help="Also identify b, a, Coulomb friction and offset recursively (OnlineIdentifier, "
+                   "docs/identify.md) over the replayed samples and print the final estimates (one log).")
+@click.option("--forgetting", type=float, default=None, metavar="LAMBDA",
+              help="--online-identify: the forgetting factor in (0, 1] (default 0.9999).")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
                    model_path, compensate_model, a, b, k, p, L, sigma, smo_k, uio_form, smooth, t_min, pair_tolerance, max_position, max_voltage, start, end,
-                   units, as_json, workers, scheduler, backend, quiet):
+                   units, online_identify, forgetting, as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
     TimeWindow.of(start, end)  # checked before any log is read
     if compensate_model and model_path is None:
         raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
+    if forgetting is not None and not online_identify:
+        raise ServoCliError("--forgetting needs --online-identify")
+    online = OnlineIdentification(DEFAULT_FORGETTING if forgetting is None else forgetting) if online_identify else None
     paths = expand_logs(logs)
+    if online is not None and (len(paths) > 1 or summary is not None):
+        raise ServoCliError("--online-identify takes one log (no --summary)")
     model, a, b = _with_model(model_path, a, b)
     options = ReplayOptions(
         estimators=estimators, position=position, voltage=voltage, truth=truth,
@@ -136,7 +147,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         check_output(output, force=force, inputs=(log,))
     bar = Progress(1000, "replay", enabled=not quiet and not as_json)
     try:
-        result = replay(log, options, output=output, on_progress=lambda f: bar.update(int(f * 1000)))
+        result = replay(log, options, output=output, sink=online, on_progress=lambda f: bar.update(int(f * 1000)))
     finally:
         bar.close()
     if result.assumed:
@@ -146,9 +157,25 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
     for text in (result.k_choice or {}).get("warnings", ()):
         click.echo(f"warning: {display(log)}: {escape(text)}", err=True)
     if as_json:
-        click.echo(strict_json.dumps(result.as_dict()))
+        out = result.as_dict()
+        if online is not None:
+            out["online_identification"] = online.as_dict()
+        click.echo(strict_json.dumps(out))
         return
     _print_result(result, t_min)
+    if online is not None:
+        _print_online(online.as_dict())
+
+
+def _print_online(o: dict) -> None:
+    """The final estimates of --online-identify."""
+    if not o["parameters"]:
+        click.echo("online identification: no samples")
+        return
+    click.echo(f"online identification (forgetting {o['forgetting']:g}, k {o['k']:.6g} s, {o['updates']} rows"
+               f"{', excited' if o['excited'] else ', NOT excited enough'}):")
+    for name, value in o["parameters"].items():
+        click.echo(f"  {name:<18} {value:>14.6g} +- {o['stderr'][name]:.3g}")
 
 
 def _print_result(result, t_min: float) -> None:

@@ -120,3 +120,39 @@ def test_payload_change_tracked_as_the_forgetting_predicts():
     predicted = math.log(0.05 * b_after / (0.3 * B)) / math.log(lam) * dt
     print(f"payload +30 %: b within 5 % after {track:.3f} s (predicted {predicted:.3f} s, lambda {lam}, dt {dt})")
     assert 0.85 * predicted < track < 1.15 * predicted
+
+
+def _invoke(*args):
+    import contextlib
+    import io
+
+    from servo_cli.cli.app import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_replay_online_identify(exact_log):
+    """``replay --online-identify``: the JSON record with identify's names, within 2 % / 3 % of
+    offline identify; the printed estimates; bad options: one line, non-zero exit."""
+    import json
+    path, _ = exact_log
+    offline = identify(path, IdentifyOptions(friction="coulomb")).parameters
+    code, out, err = _invoke("replay", path, "--a", -12, "--b", 0.69, "--estimator", "uio", "--online-identify",
+                             "--forgetting", 1, "--json", "-q")
+    assert code == 0, err
+    o = json.loads(out)["online_identification"]
+    assert set(o["parameters"]) == set(o["stderr"]) == {"b", "a", "friction_coulomb", "offset"}
+    assert o["forgetting"] == 1.0 and o["excited"]
+    assert abs(o["parameters"]["b"] / offline["b"] - 1) < 0.02
+    assert abs(o["parameters"]["a"] / offline["a"] - 1) < 0.03
+    assert abs(o["parameters"]["friction_coulomb"] / offline["friction_coulomb"] - 1) < 0.03
+    code, out, _ = _invoke("replay", path, "--a", -12, "--b", 0.69, "--estimator", "uio", "--online-identify", "-q")
+    assert code == 0
+    assert "online identification (forgetting 0.9999" in out and "friction_coulomb" in out
+    for args, message in ((("--online-identify", "--forgetting", 2), "--forgetting 2: must be in (0, 1]"),
+                          (("--forgetting", 0.9), "--forgetting needs --online-identify")):
+        code, out, err = _invoke("replay", path, "--a", -12, "--b", 0.69, *args, "-q")
+        assert code != 0 and message in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1

@@ -124,6 +124,10 @@ class OnlineIdentifier {
     updates_ = 0;
   }
 
+  /// Restarts the filters only (after a gap in the data: no chain state crosses it): the next
+  /// `step` seeds them; the estimates, the covariance and the residual statistics are kept.
+  void restart() noexcept { started_ = false; }
+
   /// One sample on the nominal clock: `position` at this sample, `voltage` applied from this
   /// sample on (held until the next). Returns true when a row was used.
   bool step(Scalar position, Scalar voltage) noexcept {
