@@ -156,3 +156,46 @@ def test_cli_replay_online_identify(exact_log):
         code, out, err = _invoke("replay", path, "--a", -12, "--b", 0.69, *args, "-q")
         assert code != 0 and message in err and "Traceback" not in err
         assert len(err.strip().splitlines()) == 1
+
+
+def test_recursion_equals_weighted_batch_least_squares(exact_log):
+    """The UD recursion against numpy: the same rows (the chains through _core.DoublePoleFilter,
+    the delay, the selection re-done here), the exponentially weighted batch solution with the
+    prior p0 I, theta = (sum lam^(N-i) phi phi^T + lam^N / p0 I)^-1 sum lam^(N-i) phi y."""
+    _, run = exact_log
+    x, u = run.position[:6000], run.voltage[:6000]
+    k, dt, lam, p0, min_speed = 1e-2, 1e-3, 0.9995, 1e6, 1e-3
+    r = _core.OnlineIdentifier(k=k, dt=dt, forgetting=lam, p0=p0, min_speed=min_speed, trace_bound=1e300).run(x, u)
+
+    def chain(signal, kk, hold, seed):
+        f = _core.DoublePoleFilter(kk, dt, hold=hold, columns=1)
+        f.reset(np.array([seed]))
+        h, sh, s2h = f.run(signal.reshape(-1, 1))
+        return h[:, 0], sh[:, 0], s2h[:, 0]
+
+    n = len(x)
+    v = chain(x, dt, "linear", x[0])[1]
+    hx, shx, s2hx = chain(x, k, "linear", x[0])
+    held_u = np.concatenate(([u[0]], u[:-1]))  # held over the interval ending at each sample
+    hu = chain(held_u, k, "zero", u[0])[0]
+    # sample d's friction input: the velocity estimate at sample d+1 (read two samples later)
+    sgn = np.concatenate(([0.0], np.sign(v[2:]), [0.0]))[:n]
+    low = np.concatenate(([1.0], (np.abs(v[2:]) <= min_speed).astype(float), [1.0]))[:n]
+    hs = chain(sgn, k, "zero", 0.0)[0]
+    hlow = chain(low, k, "zero", 1.0)[0]
+    # the row at sample n is that of d = n - 2 (n >= 3: d >= 1), used while |v_n| > min_speed and
+    # H[low]_d <= 0.1
+    idx = np.arange(3, n)
+    d = idx - 2
+    used = (np.abs(v[idx]) > min_speed) & (hlow[d] <= 0.1)
+    d = d[used]
+    phi = np.column_stack([s2hx[d], -shx[d], hs[d], np.ones(len(d))])
+    # the offset column H[1]: at rest at 1 from the start
+    y = hu[d]
+    m = len(d)
+    assert m == r["updates"]
+    w = lam ** np.arange(m - 1, -1, -1)
+    A = (phi * w[:, None]).T @ phi + lam ** m / p0 * np.eye(4)
+    theta = np.linalg.solve(A, (phi * w[:, None]).T @ y)
+    online = [r["parameters"][n] for n in ("b", "a", "friction_coulomb", "offset")]
+    np.testing.assert_allclose(online, theta, rtol=1e-9)

@@ -210,6 +210,8 @@ class OnlineIdentifier {
     friction_[0].reset(Scalar(0));
     friction_[1].reset(friction_input(1, Scalar(0)));  // the offset column at rest: 1 (coulomb)
     low_.reset(Scalar(1));                              // at rest before the first sample
+    held_voltage_ = voltage;
+    padding_ = 2;
     started_ = true;
     return false;
   }
@@ -232,7 +234,10 @@ class OnlineIdentifier {
   // The friction and low-speed chains over the delayed interval (t_{n-3}, t_{n-2}], held at
   // their values at its start: the velocity estimate of the previous sample (read two samples
   // later, it estimates the velocity at t_{n-3}).
-  void advance_held(Scalar v_start, const typename Chain::Interval* held) noexcept {
+  // The first two steps after seeding are the delay line's rest padding: rest inputs (v = 0).
+  void advance_held(Scalar v_measured, const typename Chain::Interval* held) noexcept {
+    const Scalar v_start = padding_ > 0 ? Scalar(0) : v_measured;
+    if (padding_ > 0) --padding_;
     const Scalar s0 = friction_input(0, v_start), s1 = friction_input(1, v_start);
     const Scalar low = std::fabs(v_start) > params_.min_speed ? Scalar(0) : Scalar(1);
     if (held) {
@@ -319,6 +324,7 @@ class OnlineIdentifier {
   Scalar held_voltage_{0};
   Scalar sigma2_{0}, weight_{0};
   bool started_{false};
+  int padding_{0};  ///< steps left whose delayed sample is still the seed (rest)
   long long updates_{0};
 };
 
