@@ -139,6 +139,45 @@ void long_run_with_standstills() {
   CHECK_NEAR(e.offset, OFFSET, 0.03 * OFFSET);
 }
 
+// Constant velocity after a rich start: s^2 H x -> 0 and s H x, H[sign v], H[1] constant (collinear),
+// so P grows as lambda^-n in the unexcited directions. With the bounded trace it stops at
+// trace_bound / lambda (a step forgets only while trace <= bound); without it (bound huge) it
+// grows by orders of magnitude. The estimates stay finite and near the truth either way.
+void bounded_trace_at_constant_velocity() {
+  using Id = OnlineIdentifier<double>;
+  for (const bool bounded : {true, false}) {
+    Id::Params p;
+    p.dt = 1e-4;
+    p.k = 5e-3;
+    p.forgetting = 0.999;
+    p.p0 = 1.0;
+    p.trace_bound = bounded ? 10.0 : 1e300;  // >= n p0 = 4
+    Id id(p);
+    Axis axis;
+    double t = 0;
+    id.step(axis.x(0), axis.u(0.5e-4));
+    for (long i = 1; i <= 20000; ++i) {  // 2 s of the sum of sines
+      t += 1e-4;
+      id.step(axis.x(t), axis.u(t + 0.5e-4));
+    }
+    // then a ramp at the velocity reached (continuous position and velocity: the model holds)
+    const double x0 = axis.x(t), v0 = axis.v(t);
+    const double u0 = -A * v0 + FC * (v0 > 0 ? 1.0 : -1.0) + OFFSET;
+    double max_trace = 0;
+    for (long i = 1; i <= 200000; ++i) {
+      id.step(x0 + v0 * static_cast<double>(i) * 1e-4, u0);
+      max_trace = std::fmax(max_trace, id.trace());
+    }
+    const auto e = id.estimates();
+    std::printf("constant velocity, trace bound %g: max trace %.3g, b %.6g\n", p.trace_bound, max_trace, e.b);
+    if (bounded) CHECK(max_trace <= p.trace_bound / p.forgetting * (1 + 1e-9));
+    else CHECK(max_trace > 1e6);  // wound up
+    for (int i = 0; i < id.parameter_count(); ++i) CHECK(id.ud_diagonal(i) > 0);
+    CHECK(std::isfinite(e.b) && std::isfinite(e.a));
+    if (bounded) CHECK_NEAR(e.b, B, 0.01 * B);
+  }
+}
+
 void validation() {
   using Id = OnlineIdentifier<double>;
   auto fails = [](Id::Params p, const char* name) {
@@ -205,6 +244,7 @@ int main() {
   CHECK_NEAR(f.friction_coulomb, d.friction_coulomb, 0.01 * std::fabs(d.friction_coulomb));
   CHECK_NEAR(f.offset, d.offset, 0.01 * std::fabs(d.offset));
   long_run_with_standstills();
+  bounded_trace_at_constant_velocity();
   validation();
   return servo_uio_test::finish("test_online_identifier");
 }
