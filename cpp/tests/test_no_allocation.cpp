@@ -1,5 +1,5 @@
 // `step` does not allocate: operator new is counted, and Eigen's runtime malloc check is armed
-// (EIGEN_RUNTIME_NO_MALLOC), while every estimator, the controller and the closed loop step.
+// (EIGEN_RUNTIME_NO_MALLOC), while every estimator, the controller, the closed loop and the online identifier step.
 #define EIGEN_RUNTIME_NO_MALLOC
 #include <cstdlib>
 #include <new>
@@ -40,6 +40,7 @@ void check_scalar() {
   UioPosition<Scalar> uiop_v;
   TrackingController<Scalar> ctrl;
   ClosedLoop<Scalar> loop;
+  OnlineIdentifier<Scalar> oid, oid_v;
   Scalar acc = 0;
   const long before = g_news;
   Eigen::internal::set_is_malloc_allowed(false);
@@ -53,6 +54,9 @@ void check_scalar() {
     bool ok = uio_v.step(s, h).ok() && eso_v.step(s, h).ok() && ndo_v.step(s, h).ok() && smo_v.step(s, h).ok() &&
               uiop_v.step(s, h).ok();
     CHECK(ok);
+    oid.step(s.position, s.voltage);
+    oid_v.step(s.position, s.voltage, Scalar(1e-4) * (Scalar(1) + Scalar(0.4) * std::sin(static_cast<Scalar>(i))));
+    acc += oid.estimates().b + oid_v.estimates().a + oid.standard_errors().b;
     acc += uio_v.estimate() + eso_v.estimate() + ndo_v.estimate() + smo_v.estimate() + uiop_v.estimate();
   }
   Eigen::internal::set_is_malloc_allowed(true);

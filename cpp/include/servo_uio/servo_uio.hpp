@@ -8,6 +8,7 @@
 #include "encoder.hpp"
 #include "eso.hpp"
 #include "ndo.hpp"
+#include "online_identifier.hpp"
 #include "plant.hpp"
 #include "position_force_map.hpp"
 #include "reference.hpp"
