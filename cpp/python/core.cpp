@@ -4,6 +4,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include "status_error.hpp"
 
 #include <cstdint>
 #include <limits>
@@ -30,13 +31,8 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 namespace {
 
-[[noreturn]] void raise_invalid(const Status& s) {
-  throw py::value_error(std::string("invalid parameter '") + s.parameter + "': must be " + s.requirement);
-}
-
-void check(const Status& s) {
-  if (!s) raise_invalid(s);
-}
+using servo_uio_python::check;
+using servo_uio_python::raise_invalid;
 
 std::string number(double x) {
   char buf[32];

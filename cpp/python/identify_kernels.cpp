@@ -4,6 +4,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "status_error.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -70,7 +72,7 @@ void check_scan(py::ssize_t n, const Ids& starts, double k, double dt, double om
     if (ps[s] <= ps[s - 1] || ps[s] >= n) throw py::value_error("ripple_scan: starts must be increasing, < len(x)");
   servo_uio::DoublePoleChain<double>::Params fp{k, dt, servo_uio::DoublePoleChain<double>::Hold::zero};
   const servo_uio::Status st = servo_uio::DoublePoleChain<double>::validate(fp);
-  if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+  servo_uio_python::check(st);
 }
 
 // The filters of servo_cli.identify.filters.SignalFilters for one segment, in two passes per
@@ -106,7 +108,7 @@ class IdentificationChains {
     for (const Chain::Params& p : {Chain::Params{k, dt, Chain::Hold::linear},
                                    Chain::Params{velocity_k, dt, Chain::Hold::linear}}) {
       const servo_uio::Status st = Chain::validate(p);
-      if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+      servo_uio_python::check(st);
     }
   }
 
@@ -354,7 +356,7 @@ or j = count // 2, the rest 0).)pbdoc")
                        py::ssize_t count, bool derivatives, bool cross_centre, bool second) {
              servo_uio::DoublePoleChain<double>::Params fp{k, dt, servo_uio::DoublePoleChain<double>::Hold::zero};
              const servo_uio::Status st = servo_uio::DoublePoleChain<double>::validate(fp);
-             if (!st) throw py::value_error(std::string("invalid parameter '") + st.parameter + "': must be " + st.requirement);
+             servo_uio_python::check(st);
              if (p < 0 || p > 64) throw py::value_error("p must be in [0, 64]");
              if (count < 0) throw py::value_error("count must be >= 0");
              for (double v : xs)

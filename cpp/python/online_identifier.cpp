@@ -3,6 +3,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include "status_error.hpp"
 
 #include <string>
 #include <utility>
@@ -18,9 +19,7 @@ namespace {
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 using Id = OnlineIdentifier<double>;
 
-void check(const Status& s) {
-  if (!s) throw py::value_error(std::string("invalid parameter '") + s.parameter + "': must be " + s.requirement);
-}
+using servo_uio_python::check;
 
 Id make(double k, double dt, double forgetting, const std::string& friction, bool offset, double min_speed, double max_low_weight, double p0,
         double trace_bound, double excited_ratio) {

@@ -3,6 +3,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include "status_error.hpp"
 
 #include <string>
 #include <vector>
@@ -19,8 +20,23 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 // A model file holds up to 8 position-force terms of 64 harmonics (servo_cli.common.position_force).
 using Twin = AxisTwin<double, 8, 64>;
 
-void check(const Status& s) {
-  if (!s) throw py::value_error(std::string("invalid parameter '") + s.parameter + "': must be " + s.requirement);
+using servo_uio_python::check;
+
+// A closed loop over n samples from (x0, v0): at each sample the state is recorded, the loop's
+// voltage command(i, twin) computed and the plant input gain * voltage held over dt[i] (the GIL
+// released; `command` must not touch Python objects).
+template <typename Command>
+void closed_loop(const Twin& t, double x0, double v0, py::ssize_t n, const double* pd, double gain, double* px,
+                 double* pv, double* pu, Command command) {
+  py::gil_scoped_release release;
+  Twin local = t;
+  local.reset({x0, v0});
+  for (py::ssize_t i = 0; i < n; ++i) {
+    px[i] = local.state().position;
+    pv[i] = local.state().velocity;
+    pu[i] = command(i, local);
+    if (i + 1 < n) local.step(gain * pu[i], pd[i]);
+  }
 }
 
 Twin make_twin(double a, double b, double coulomb_positive, double coulomb_negative, double static_excess,
@@ -138,17 +154,8 @@ RK4 with `substeps` steps per interval, the input held over each interval.)pbdoc
         double* px = xs.mutable_data();
         double* pv = vs.mutable_data();
         double* pu = us.mutable_data();
-        {
-          py::gil_scoped_release release;
-          Twin local = t;
-          local.reset({x0, v0});
-          for (py::ssize_t i = 0; i < n; ++i) {
-            px[i] = local.state().position;
-            pv[i] = local.state().velocity;
-            pu[i] = local.pp_voltage(pr[i], kp, kv);
-            if (i + 1 < n) local.step(gain * pu[i], pd[i]);
-          }
-        }
+        closed_loop(t, x0, v0, n, pd, gain, px, pv, pu,
+                    [&](py::ssize_t i, const Twin& local) { return local.pp_voltage(pr[i], kp, kv); });
         return py::make_tuple(xs, vs, us);
       }, py::arg("x0"), py::arg("v0"), py::arg("reference"), py::arg("dt"), py::arg("kp"), py::arg("kv"),
       py::arg("gain"),
@@ -177,19 +184,11 @@ RK4 with `substeps` steps per interval, the input held over each interval.)pbdoc
         double* px = xs.mutable_data();
         double* pv = vs.mutable_data();
         double* pu = us.mutable_data();
-        {
-          py::gil_scoped_release release;
-          Twin local = t;
-          local.reset({x0, v0});
-          for (py::ssize_t i = 0; i < n; ++i) {
-            const auto& s = local.state();
-            px[i] = s.position;
-            pv[i] = s.velocity;
-            const double u = controller.step(s.position, s.velocity, {px_ref[i], pv_ref[i], pa_ref[i]}, pc[i]).command;
-            pu[i] = !std::isfinite(u) ? 0.0 : (u > voltage_limit ? voltage_limit : (u < -voltage_limit ? -voltage_limit : u));
-            if (i + 1 < n) local.step(gain * pu[i], pd[i]);
-          }
-        }
+        closed_loop(t, x0, v0, n, pd, gain, px, pv, pu, [&](py::ssize_t i, const Twin& local) {
+          const auto& s = local.state();
+          const double u = controller.step(s.position, s.velocity, {px_ref[i], pv_ref[i], pa_ref[i]}, pc[i]).command;
+          return !std::isfinite(u) ? 0.0 : (u > voltage_limit ? voltage_limit : (u < -voltage_limit ? -voltage_limit : u));
+        });
         return py::make_tuple(xs, vs, us);
       }, py::arg("x0"), py::arg("v0"), py::arg("reference_position"), py::arg("reference_velocity"),
       py::arg("reference_acceleration"), py::arg("compensation"), py::arg("dt"), py::arg("a"), py::arg("b"),
