@@ -81,12 +81,12 @@ class Hybrid:
             xs.append(y[0]), vs.append(y[1])
         return np.array(xs), np.array(vs)
 
-    def pp_loop(self, x0, v0, r, dt, kp, kv, gain):
+    def pp_loop(self, x0, v0, r, dt, kp, kv, gain, injection=None):
         y = [x0, v0]
         xs, volts = [], []
         for i in range(len(r)):
             xs.append(y[0])
-            volts.append(kv * (kp * (r[i] - y[0]) - y[1]))
+            volts.append(kv * (kp * (r[i] - y[0]) - y[1]) + (0.0 if injection is None else injection[i]))
             if i < len(dt):
                 y = self.interval(y, gain * volts[-1], dt[i])
         return np.array(xs), np.array(volts)
@@ -146,6 +146,51 @@ def test_closed_loop_pp_matches_solve_ivp():
     np.testing.assert_allclose(x, x_ref, atol=1e-8 * np.ptp(x_ref))
     np.testing.assert_allclose(volt, volt_ref, atol=1e-6 * np.max(np.abs(volt_ref)))
     assert fit_percent(r, x) > 50  # the loop tracks (the premise)
+
+
+def test_closed_loop_pp_with_an_injected_voltage_matches_solve_ivp():
+    """voltage = kv (kp (r - x) - x') + j: a pulse train j added to the loop's output (as the
+    EMPS PULSES recording does); against the same loop without it, to show it matters."""
+    m = MODELS["asymmetric"]
+    n = 500
+    dt = _jittered_intervals(n - 1, seed=9)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    r = 0.02 * np.sin(2 * math.pi * 1.0 * t)
+    j = np.where((t % 0.1) < 0.05, 0.8, 0.0)
+    kp, kv, gain = 100.0, 50.0, 2.0
+    x_ref, volt_ref = m.pp_loop(0.0, 0.0, r, dt, kp, kv, gain, injection=j)
+    x, v, volt = m.twin().simulate_pp(0.0, 0.0, r, dt, kp, kv, gain, j)
+    np.testing.assert_allclose(x, x_ref, atol=1e-8 * np.ptp(x_ref))
+    np.testing.assert_allclose(volt, volt_ref, atol=1e-6 * np.max(np.abs(volt_ref)))
+    _, _, plain = m.twin().simulate_pp(0.0, 0.0, r, dt, kp, kv, gain)
+    assert np.max(np.abs(plain - volt_ref)) > 0.3
+    with pytest.raises(ValueError, match="injection"):
+        m.twin().simulate_pp(0.0, 0.0, r, dt, kp, kv, gain, j[:-1])
+
+
+def test_twin_adds_the_logs_loop_injection(tmp_path):
+    """import_arrays(injection=...) writes /loop_injection; the closed-loop twin adds it to the
+    loop's output and reproduces the log (the independent hybrid integration)."""
+    m = MODELS["coulomb+offset+position force"]
+    n = 600
+    t = np.arange(n) * 1e-3
+    r = 0.02 * np.sin(2 * math.pi * 1.0 * t)
+    j = np.where((t % 0.2) < 0.1, 1.5, 0.0)
+    kp, kv, gain = 100.0, 50.0, 2.0
+    x, volt = m.pp_loop(0.0, 0.0, r, np.diff(t), kp, kv, gain, injection=j)
+    log = tmp_path / "injected.mcap"
+    import_arrays(t, x, volt, log, voltage_gain=gain, reference=r, loop={"kp": kp, "kv": kv}, injection=j)
+    rec = read_recording(os.fspath(log))
+    np.testing.assert_array_equal(rec.injection, j)
+    model = tmp_path / "model.toml"
+    model.write_text(MODEL_TOML.format(omega=2 * math.pi / 0.05))
+    res = run_twin(rec, read_model(model), "model", "closed")
+    assert res.fit_percent > 99.9 and res.force_relative_error < 1e-2
+    import dataclasses
+    blind = run_twin(dataclasses.replace(rec, injection=None), read_model(model), "model", "closed")
+    assert blind.force_relative_error > 10 * res.force_relative_error
+    with pytest.raises(ServoCliError, match="needs the loop"):
+        import_arrays(t, x, volt, tmp_path / "never.mcap", injection=j)
 
 
 def test_stop_under_coulomb_friction_is_exact_and_stays_stopped():
@@ -415,3 +460,34 @@ def test_twin_closed_loop_on_a_simulate_log(tmp_path):
     assert res.fit_percent > 99.9
     # as recorded, F_hat holds the load too, which the twin's plant lacks: a worse fit
     assert run_twin(rec, read_model(model), "plant.toml", "closed").fit_percent < res.fit_percent - 5
+
+
+def test_cluster_robust_errors_match_the_spread_of_estimates_with_correlated_residuals():
+    """Monte Carlo, independent of the refinement: a straight-line fit whose noise is an AR(1)
+    process (rho 0.95) within clusters of 50 samples and independent between them. Over 400
+    draws the sandwich standard error matches the estimates' spread within 15 %; the textbook
+    (J^T J)^-1 s^2 is several times too small (the failure the refinement's intervals avoid)."""
+    from servo_cli.twin.refine import cluster_robust_stderr
+
+    rng = np.random.default_rng(11)
+    size, count, rho = 50, 40, 0.95
+    x = np.linspace(-1, 1, size * count)
+    jac = np.column_stack([np.ones_like(x), x])
+    clusters = [(i * size, (i + 1) * size) for i in range(count)]
+    estimates, robust, textbook = [], [], []
+    for _ in range(400):
+        e = np.empty_like(x)
+        for s, stop in clusters:
+            w = rng.standard_normal(size)
+            e[s] = w[0]
+            for i in range(s + 1, stop):
+                e[i] = rho * e[i - 1] + np.sqrt(1 - rho ** 2) * w[i - s]
+        y = 1.0 + 2.0 * x + e
+        beta, *_ = np.linalg.lstsq(jac, y, rcond=None)
+        res = y - jac @ beta
+        estimates.append(beta)
+        robust.append(cluster_robust_stderr(jac, res, clusters))
+        textbook.append(np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * (res @ res) / (res.size - 2)))
+    spread = np.std(estimates, axis=0)
+    np.testing.assert_allclose(np.mean(robust, axis=0), spread, rtol=0.15)
+    assert np.all(np.mean(textbook, axis=0) < 0.4 * spread)

@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 #include "status_error.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -141,9 +142,11 @@ RK4 with `substeps` steps per interval, the input held over each interval.)pbdoc
       }, py::arg("x0"), py::arg("v0"), py::arg("u"), py::arg("dt"),
       "Open loop from (x0, v0): u[i] held from sample i to i + 1 over dt[i]; (position, velocity) per sample.")
       .def("simulate_pp", [](const Twin& t, double x0, double v0, const Array& r, const Array& dt, double kp,
-                             double kv, double gain) {
+                             double kv, double gain, const std::optional<Array>& injection) {
         if (r.ndim() != 1 || dt.ndim() != 1 || r.shape(0) < 1 || dt.shape(0) != r.shape(0) - 1)
           throw py::value_error("reference (n samples) and dt (n - 1 intervals) must be 1-D arrays");
+        if (injection && (injection->ndim() != 1 || injection->shape(0) != r.shape(0)))
+          throw py::value_error("injection must be a 1-D array of the reference's n samples");
         if (!(std::isfinite(kp) && std::isfinite(kv) && std::isfinite(gain)))
           throw py::value_error("kp, kv and gain must be finite");
         const py::ssize_t n = r.shape(0);
@@ -154,13 +157,16 @@ RK4 with `substeps` steps per interval, the input held over each interval.)pbdoc
         double* px = xs.mutable_data();
         double* pv = vs.mutable_data();
         double* pu = us.mutable_data();
-        closed_loop(t, x0, v0, n, pd, gain, px, pv, pu,
-                    [&](py::ssize_t i, const Twin& local) { return local.pp_voltage(pr[i], kp, kv); });
+        const double* pj = injection ? injection->data() : nullptr;
+        closed_loop(t, x0, v0, n, pd, gain, px, pv, pu, [&](py::ssize_t i, const Twin& local) {
+          return local.pp_voltage(pr[i], kp, kv) + (pj != nullptr ? pj[i] : 0.0);
+        });
         return py::make_tuple(xs, vs, us);
       }, py::arg("x0"), py::arg("v0"), py::arg("reference"), py::arg("dt"), py::arg("kp"), py::arg("kv"),
-      py::arg("gain"),
-      "Closed loop through the P-P loop voltage[i] = kv (kp (r[i] - x[i]) - v[i]), the plant input\n"
-      "gain voltage[i] held over dt[i]; (position, velocity, voltage) per sample.")
+      py::arg("gain"), py::arg("injection") = py::none(),
+      "Closed loop through the P-P loop voltage[i] = kv (kp (r[i] - x[i]) - v[i]) + injection[i] (a voltage\n"
+      "the experiment adds to the loop's output; none: 0), the plant input gain voltage[i] held over\n"
+      "dt[i]; (position, velocity, voltage) per sample.")
       .def("simulate_tracking", [](const Twin& t, double x0, double v0, const Array& rx, const Array& rv,
                                    const Array& ra, const Array& compensation, const Array& dt, double a, double b,
                                    double k1, double k2, double voltage_limit, double gain) {

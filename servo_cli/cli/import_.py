@@ -135,11 +135,13 @@ error names the file's line (FILE:LINE: ...).
 --start/--end import only the rows from START to END seconds after the first row (both
 included); the log's times stay from the first row of the recording.
 --emps sets the EMPS names, its published plant (b = M = 95.1089 kg, a = -Fv = -203.5034),
-the estimator parameters of docs/emps.md and the attribution, the reference qg (/reference)
-and the loop gains kp, kv of the file (metadata, for servo-cli twin --loop closed); other
+the estimator parameters of docs/emps.md and the attribution, the reference qg (/reference),
+the loop gains kp, kv of the file (metadata, for servo-cli twin --loop closed) and, in
+DATA_EMPS_PULSES.mat, the voltage pulses pulses_N added to the loop's output; other
 options override it.
 --reference COLUMN: a position reference (times --position-scale) as /reference:position;
---loop-kp/--loop-kv: the drive's P-P loop gains (metadata).""",
+--loop-kp/--loop-kv: the drive's P-P loop gains (metadata); --loop-injection COLUMN: a voltage
+the experiment added to the loop's output (EMPS PULSES: pulses_N; the twin adds it too).""",
 )
 @click.argument("file", type=click.Path(dir_okay=False), callback=_existing_source)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True, help="MCAP log to write.")
@@ -163,6 +165,9 @@ options override it.
               help="The drive's cascaded P-P loop, voltage = kv (kp (reference - x) - x'): kp [1/s] (needs "
                    "--reference, with --loop-kv; --emps: the file's kp).")
 @click.option("--loop-kv", type=float, default=None, help="The same loop's kv [voltage per m/s].")
+@click.option("--loop-injection", "injection_name", default=None,
+              help="A voltage the experiment added to the loop's output (in the recorded voltage), variable/column "
+                   "(optional, needs the loop; --emps: pulses_N when the file has it): topic /loop_injection.")
 @click.option("--no-header", "no_header", is_flag=True,
               help="CSV: the file has no header row; --time/--position/--voltage/--counts are column numbers from 1.")
 @click.option("--gain-var", default=None,
@@ -188,7 +193,7 @@ options override it.
                    "(rad, N m).")
 @_parameter_options
 def import_command(file, output, force, kind, records, emps, time_name, position_name, voltage_name, counts_name,
-                   reference_name, loop_kp, loop_kv, no_header,
+                   reference_name, loop_kp, loop_kv, injection_name, no_header,
                    gain_var, voltage_gain, position_scale, encoder_resolution, delimiter, skip_rows, time_scale,
                    attribution, model_path, start, end, units, **params):
     """Convert a recorded run (.mat, CSV or JSON: time, position, voltage) into an MCAP log for replay."""
@@ -196,13 +201,15 @@ def import_command(file, output, force, kind, records, emps, time_name, position
         lower = file.lower()
         kind = "mat" if lower.endswith(".mat") else ("json" if lower.endswith(JSON_EXTENSIONS) else "csv")
     names = {"time": time_name, "position": position_name, "voltage": voltage_name, "counts": counts_name,
-             "reference": reference_name}
+             "reference": reference_name, "injection": injection_name}
     if (loop_kp is None) != (loop_kv is None):
         raise click.UsageError("--loop-kp and --loop-kv go together (the loop's two gains)")
     if loop_kp is not None and reference_name is None and not emps:
         raise click.UsageError("--loop-kp/--loop-kv need --reference (the loop's position reference)")
     if reference_name is not None and kind == "json":
         raise click.UsageError("--reference: for .mat and CSV files (a JSON import has no reference column yet)")
+    if injection_name is not None and loop_kp is None and not emps:
+        raise click.UsageError("--loop-injection needs the loop (--reference, --loop-kp, --loop-kv)")
     csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale, "header": not no_header}
     _check_usage(kind, emps, names, gain_var, csv_only, records)
     params.update(_model_plant(model_path, params))
@@ -249,7 +256,8 @@ def import_command(file, output, force, kind, records, emps, time_name, position
     )
     if "reference_topic" in meta:
         loop = f", loop kp {meta['loop_kp']} kv {meta['loop_kv']}" if "loop_kp" in meta else ""
-        click.echo(f"reference: {meta['reference_topic']}{loop}")
+        injected = f", injection {meta['loop_injection_topic']}" if "loop_injection_topic" in meta else ""
+        click.echo(f"reference: {meta['reference_topic']}{loop}{injected}")
     if result.window is not None:
         click.echo(f"window: {result.window['first']:g} s to {result.window['last']:g} s after the recording's first "
                    f"row (the log's times are from that row)")

@@ -16,6 +16,8 @@ __all__ = [
     "ESTIMATE_TOPICS",
     "ESTIMATORS",
     "FORCE_ESTIMATE",
+    "LOOP_INJECTION",
+    "LOOP_INJECTION_TOPIC",
     "METADATA_NAME",
     "PLANT_STATE",
     "REFERENCE",
@@ -47,6 +49,9 @@ DISTURBANCE = MessageSchema(
 REFERENCE = MessageSchema("servo_uio/msg/Reference", _f64("position", "velocity", "acceleration"))
 #: ``/reference`` of an imported log: the drive's recorded position reference only.
 REFERENCE_POSITION = MessageSchema("servo_uio/msg/ReferencePosition", _f64("position"))
+#: ``/loop_injection`` of an imported log: a voltage added to the drive's loop output (EMPS
+#: PULSES: ``pulses_N``), so the recorded voltage = the loop's command + this.
+LOOP_INJECTION = MessageSchema("servo_uio/msg/LoopInjection", _f64("voltage"))
 #: ``/estimate/<name>``: one estimator's disturbance estimate ``F_hat(t_n)``.
 FORCE_ESTIMATE = MessageSchema("servo_uio/msg/ForceEstimate", _f64("force"))
 #: ``/control``: the terms of the control law (22) and the saturated voltage.
@@ -69,6 +74,7 @@ DRIVE_TOPIC = "/drive"
 TRUTH_STATE_TOPIC = "/truth/state"
 TRUTH_FORCE_TOPIC = "/truth/force"
 REFERENCE_TOPIC = "/reference"
+LOOP_INJECTION_TOPIC = "/loop_injection"
 CONTROL_TOPIC = "/control"
 #: Estimator names, in log order.
 ESTIMATORS = ("uio", "eso", "ndo", "smo")

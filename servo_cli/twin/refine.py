@@ -18,8 +18,11 @@ The parameters (the model file's names), by friction kind: ``coulomb`` b, a, fri
 offset (4); ``asymmetric`` b, friction_viscous_positive/negative, friction_coulomb_positive/negative
 (5; a = -(Fv+ + Fv-)/2 and offset = (Fc+ - Fc-)/2, as identify writes them); ``stribeck`` b, a,
 friction_coulomb, friction_static, stribeck_velocity, offset (6). A position force or ripple of the model is kept as identified (not refined).
-Intervals: ``(J^T J)^-1 s^2`` from the Jacobian at the solution (``s^2`` the residual variance),
-+-1.96 standard errors.
+Intervals: +-1.96 standard errors from the Jacobian J at the solution, by the cluster-robust
+sandwich ``(J^T J)^-1 B (J^T J)^-1`` (:func:`cluster_robust_stderr`), the clusters the open loop's
+segments (closed loop: blocks of ``horizon`` seconds): a simulation error is correlated along a
+segment, so the textbook ``(J^T J)^-1 s^2``, which takes the residuals as independent, is too
+narrow (by 6 to 29 times on EMPS, docs/twin.md).
 """
 from __future__ import annotations
 
@@ -146,7 +149,8 @@ def refine_output_error(recording: Recording, model: Mapping[str, Any], where: s
 
         def residual(p):
             tw = twin_of_model(_model_of(model, kind, p), where, substeps)
-            _, _, volts = tw.simulate_pp(x0, v0, r.reference, dt, r.loop["kp"], r.loop["kv"], r.voltage_gain)
+            _, _, volts = tw.simulate_pp(x0, v0, r.reference, dt, r.loop["kp"], r.loop["kv"], r.voltage_gain,
+                                         r.injection)
             return r.voltage_gain * volts - u
     else:
         h = max(int(round(horizon / float(np.median(dt)))), 20)
@@ -181,18 +185,35 @@ def refine_output_error(recording: Recording, model: Mapping[str, Any], where: s
     sol = least_squares(residual, q0, bounds=(q_lower, np.full(q0.size, np.inf)), x_scale=scale, diff_step=1e-6,
                         jac_sparsity=sparsity, method="trf")
     seconds = time.perf_counter() - clock
-    dof = max(sol.fun.size - q0.size, 1)
-    s2 = float(np.sum(sol.fun ** 2)) / dof
     jac = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * s2
-        stderr = np.sqrt(np.maximum(np.diag(cov)[:n_phys], 0.0))
-    except np.linalg.LinAlgError:
-        stderr = np.full(n_phys, np.inf)
+    if closed:
+        per = max(int(round(horizon / float(np.median(dt)))), 20)
+        clusters = [(s, min(s + per, sol.fun.size)) for s in range(0, sol.fun.size, per)]
+    else:
+        bounds = np.cumsum([0] + [e + 1 - s for s, e in segs])
+        clusters = list(zip(bounds[:-1], bounds[1:]))
+    stderr = cluster_robust_stderr(jac, sol.fun, clusters)[:n_phys]
     p = sol.x[:n_phys]
     return Refinement(method, names, tuple(map(float, p0)), tuple(map(float, p)), tuple(map(float, stderr)),
                       float(np.sqrt(np.mean(f0 ** 2))), float(np.sqrt(np.mean(sol.fun ** 2))), int(sol.nfev), seconds,
                       _model_of(model, kind, p))
+
+
+def cluster_robust_stderr(jac: np.ndarray, residual: np.ndarray, clusters) -> np.ndarray:
+    """Standard errors of a least-squares solution from the sandwich ``A^-1 B A^-1`` with
+    ``A = J^T J`` and ``B = G/(G-1) sum_c J_c^T r_c r_c^T J_c`` over the G row ranges
+    ``clusters`` ((start, stop) pairs): residuals may be correlated within a cluster (a
+    simulation's error is, along a segment), not between clusters. Inf where A is singular."""
+    a = jac.T @ jac
+    try:
+        a_inv = np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        return np.full(jac.shape[1], np.inf)
+    scores = np.array([jac[s:e].T @ residual[s:e] for s, e in clusters])
+    g = len(clusters)
+    b = scores.T @ scores * (g / max(g - 1, 1))
+    cov = a_inv @ b @ a_inv
+    return np.sqrt(np.maximum(np.diag(cov), 0.0))
 
 
 def refine_model_text(log: str, text: str, where: str, method: str = "output-error",

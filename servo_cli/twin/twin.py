@@ -8,8 +8,10 @@ quadratic fitted to the first 11 positions, at the first), either
 
 - ``open`` loop: the recorded plant input ``u = voltage_gain voltage`` held over each interval;
 - ``closed`` loop: the log's reference (``reference_topic``, ``/reference:position``) through the
-  drive's recorded loop (``loop_controller = "pp-cascade"``: ``voltage = kv (kp (r - x) - x')``
-  at each sample from the simulated state, ``u = voltage_gain voltage`` held; the EMPS drive);
+  drive's recorded loop (``loop_controller = "pp-cascade"``: ``voltage = kv (kp (r - x) - x') + j``
+  at each sample from the simulated state, ``u = voltage_gain voltage`` held; the EMPS drive; ``j``
+  is the log's loop injection, ``loop_injection_topic``, a voltage the experiment added to the
+  loop's output, e.g. the pulses of DATA_EMPS_PULSES; 0 without one);
   or, for a ``servo-cli simulate`` log (``source = "simulate"``, its ``parameters`` with k1, k2),
   the paper's tracking controller (22) (``controller.hpp``) with the scenario's a, b, k1, k2 and
   voltage limit, the reference of ``/reference`` (position, velocity, acceleration), and the
@@ -67,6 +69,7 @@ class Recording:
     metadata: dict
     units: AxisUnits
     drive: dict = field(repr=False, default_factory=dict)  # the /drive arrays, as read
+    injection: np.ndarray | None = None  # a voltage added to the loop's output (loop_injection_topic)
 
 
 @dataclass(frozen=True)
@@ -134,6 +137,7 @@ def read_recording(path: str) -> Recording:
                 if not np.array_equal(ref["log_time"], drive["log_time"]):
                     raise ServoCliError(f"{path}: {ref_topic} is not at the times of {topics.DRIVE_TOPIC}")
                 reference = np.asarray(ref[ref_field], dtype=np.float64)
+        injection = _loop_injection(path, reader, meta, drive)
     if drive["position"].size < 3:
         raise ServoCliError(f"{path}: {drive['position'].size} samples; the twin needs at least 3")
     loop = None
@@ -146,7 +150,21 @@ def read_recording(path: str) -> Recording:
             raise ServoCliError(f"{path}: loop_controller without numeric loop_kp and loop_kv metadata") from None
     return Recording(path, np.asarray(drive["log_time"], dtype=np.int64), np.asarray(drive["position"], np.float64),
                      np.asarray(drive["voltage"], np.float64), float(meta.get("voltage_gain", 1.0)), reference, loop,
-                     meta, units_of_metadata(meta), drive)
+                     meta, units_of_metadata(meta), drive, injection)
+
+
+def _loop_injection(path: str, reader: LogReader, meta: Mapping[str, str], drive: Mapping[str, np.ndarray]):
+    """The voltage of ``loop_injection_topic`` (None without one), at the /drive times."""
+    spec = meta.get("loop_injection_topic")
+    if spec is None:
+        return None
+    topic, name = topics.split_topic_field(spec)
+    if topic not in reader.topics:
+        raise ServoCliError(f"{path}: loop_injection_topic {spec!r}: no {topic} topic")
+    data = reader.read_all([topic], {topic: [name]})[topic]
+    if not np.array_equal(data["log_time"], drive["log_time"]):
+        raise ServoCliError(f"{path}: {topic} is not at the times of {topics.DRIVE_TOPIC}")
+    return np.asarray(data[name], dtype=np.float64)
 
 
 def _tracking_loop(path: str, reader: LogReader, meta: Mapping[str, str], drive: Mapping[str, np.ndarray]) -> dict:
@@ -260,7 +278,7 @@ def run_twin(recording: Recording, model: Mapping[str, Any], where: str, loop: s
                                                    lp["reference_acceleration"], lp["compensation"], dt, lp["a"],
                                                    lp["b"], lp["k1"], lp["k2"], lp["voltage_limit"], r.voltage_gain)
         elif lp["controller"] == "pp-cascade":
-            xs, vs, volts = twin.simulate_pp(x0, v0, r.reference, dt, lp["kp"], lp["kv"], r.voltage_gain)
+            xs, vs, volts = twin.simulate_pp(x0, v0, r.reference, dt, lp["kp"], lp["kv"], r.voltage_gain, r.injection)
         else:
             raise ServoCliError(f"{r.path}: loop_controller = {lp['controller']!r}: the twin knows pp-cascade")
         force = r.voltage_gain * volts
@@ -278,7 +296,7 @@ def twin_log(log: str, model_path: str, loop: str = "open", substeps: int = SUBS
 
 
 def write_overlay(path: str, recording: Recording, result: TwinResult) -> None:
-    """The measured /drive (and /reference) and the simulated /twin at the same times, for an
+    """The measured /drive (and /reference, /loop_injection) and the simulated /twin at the same times, for an
     overlay in Foxglove or PlotJuggler; the metadata is the log's, with ``twin_loop``."""
     from servo_cli.log.writer import LogWriter
 
@@ -288,12 +306,16 @@ def write_overlay(path: str, recording: Recording, result: TwinResult) -> None:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
         ref = (log.add_channel(topics.REFERENCE_TOPIC, topics.REFERENCE_POSITION)
                if recording.reference is not None else None)
+        inj = (log.add_channel(topics.LOOP_INJECTION_TOPIC, topics.LOOP_INJECTION)
+               if recording.injection is not None else None)
         sim = log.add_channel(TWIN_TOPIC, TWIN_SAMPLE)
         log.add_metadata(topics.METADATA_NAME, meta)
         rows = {drive: {name: recording.drive[name] for name in ("encoder_counts", "position", "voltage")},
                 sim: {"position": result.position, "velocity": result.velocity, "force": result.force}}
         if ref is not None:
             rows[ref] = {"position": recording.reference}
+        if inj is not None:
+            rows[inj] = {"voltage": recording.injection}
         log.write(recording.time_ns, rows)
 
 

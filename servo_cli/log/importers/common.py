@@ -129,6 +129,7 @@ EMPS = {
     "encoder_resolution": 5e-8,
     "attribution": EMPS_ATTRIBUTION,
     "reference_var": "qg",
+    "injection_var": "pulses_N",
     "loop_kp_var": "kp",
     "loop_kv_var": "kv",
 }
@@ -216,6 +217,7 @@ def import_metadata(
     axis_units: str = "linear",
     reference: bool = False,
     loop: Mapping[str, float] | None = None,
+    injection: bool = False,
 ) -> dict[str, str]:
     """The ``servo_uio`` metadata record of an imported log (numbers as ``repr`` of floats).
 
@@ -229,7 +231,8 @@ def import_metadata(
     ``axis_units`` (``linear`` or ``rotary``: :mod:`servo_cli.common.units`; the position in m or
     rad, the plant input in N or N m); with a reference signal ``reference_topic``
     (``/reference:position``); with a loop (``{"kp": .., "kv": ..}``) ``loop_controller``
-    (``pp-cascade``), ``loop_kp``, ``loop_kv``.
+    (``pp-cascade``), ``loop_kp``, ``loop_kv``; with a loop injection (a voltage added to the
+    loop's output, recorded in ``voltage``) ``loop_injection_topic`` (``/loop_injection:voltage``).
     """
     meta = {
         "format_version": FORMAT_VERSION,
@@ -259,6 +262,8 @@ def import_metadata(
         meta["loop_controller"] = LOOP_CONTROLLERS[0]
         meta["loop_kp"] = repr(float(loop["kp"]))
         meta["loop_kv"] = repr(float(loop["kv"]))
+    if injection:
+        meta["loop_injection_topic"] = f"{topics.LOOP_INJECTION_TOPIC}:voltage"
     return meta
 
 
@@ -280,6 +285,7 @@ class _Spec:
     units: str = "linear"
     reference: bool = False
     loop: dict | None = None
+    injection: bool = False
 
 
 class _Locator:
@@ -331,10 +337,11 @@ class _Checks:
                        f"{self.pos + i} ({float(arr[i])!r})")
 
     def add(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, c: np.ndarray | None,
-            r: np.ndarray | None = None) -> None:
+            r: np.ndarray | None = None, j: np.ndarray | None = None) -> None:
         if not len(t):
             return
-        for role, arr in (("time", t), ("position", x), ("voltage", u)) + ((("reference", r),) if r is not None else ()):
+        extra = tuple((role, arr) for role, arr in (("reference", r), ("injection", j)) if arr is not None)
+        for role, arr in (("time", t), ("position", x), ("voltage", u)) + extra:
             self._finite(role, arr)
         if self.t0 is None:
             self.t0 = float(t[0])
@@ -442,8 +449,9 @@ class _RowWindow:
 
     def rows(self, blocks):
         self.origin, self.skipped, self.taken, started = None, 0, 0, self.window is None
-        for t, x, u, c, *r in blocks:
-            r = r[0] if r else None
+        for t, x, u, c, *extra in blocks:
+            r = extra[0] if extra else None
+            j = extra[1] if len(extra) > 1 else None
             if not len(t):
                 continue
             if self.origin is None:
@@ -454,7 +462,7 @@ class _RowWindow:
             self.last = float(t[-1])
             if self.window is None:
                 self.taken += len(t)
-                yield t, x, u, c, r
+                yield t, x, u, c, r, j
                 continue
             lo, hi = self.window.bounds_ns(0)
             ns = np.rint((t - self.origin) * 1e9)
@@ -471,7 +479,7 @@ class _RowWindow:
             if i1 > i0:
                 self.taken += i1 - i0
                 yield (t[i0:i1], x[i0:i1], u[i0:i1], (None if c is None else c[i0:i1]),
-                       (None if r is None else r[i0:i1]))
+                       (None if r is None else r[i0:i1]), (None if j is None else j[i0:i1]))
             if len(past):
                 if not self.taken:  # an empty window: the recording's length, for the error
                     for t, *_ in blocks:
@@ -486,7 +494,7 @@ class _RowWindow:
 def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
                    window: TimeWindow | None = None) -> ImportResult:
     """The import in two passes over ``blocks()`` (a callable returning an iterator of
-    (t, x, u, counts or None[, reference or None]) arrays), within ``window`` when given (:class:`_RowWindow`):
+    (t, x, u, counts or None[, reference or None[, injection or None]]) arrays), within ``window`` when given (:class:`_RowWindow`):
     checks and statistics, then the log, written block by block (atomically: nothing is left
     on failure). The log's times are from the recording's first row, also in a window."""
     where = where or _Locator()
@@ -494,9 +502,9 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
         window.check()
     select = _RowWindow(window)
     checks = None
-    for t, x, u, c, r in select.rows(blocks()):
+    for t, x, u, c, r, j in select.rows(blocks()):
         checks = checks or _Checks(spec, where, select.origin, select.skipped)
-        checks.add(t, x, u, c, r)
+        checks.add(t, x, u, c, r, j)
     select.check_not_empty()
     checks = checks or _Checks(spec, where, select.origin)
     dt = checks.sample_time()
@@ -505,18 +513,22 @@ def _import_blocks(blocks, spec: _Spec, output, where: _Locator | None = None,
         source_file=spec.source_file, sample_time=dt, voltage_gain=spec.voltage_gain,
         position_scale=spec.position_scale, start_time=float(checks.t0), signals=spec.signals,
         parameters=spec.parameters, encoder_resolution=spec.encoder_resolution, attribution=spec.attribution,
-        axis_units=spec.units, reference=spec.reference, loop=spec.loop,
+        axis_units=spec.units, reference=spec.reference, loop=spec.loop, injection=spec.injection,
     )
     out = os.fspath(output)
     with LogWriter(out, library=spec.library) as log:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
         reference = log.add_channel(topics.REFERENCE_TOPIC, topics.REFERENCE_POSITION) if spec.reference else None
+        injection = (log.add_channel(topics.LOOP_INJECTION_TOPIC, topics.LOOP_INJECTION) if spec.injection
+                     else None)
         log.add_metadata(topics.METADATA_NAME, meta)
-        for t, x, u, c, r in select.rows(blocks()):
+        for t, x, u, c, r, j in select.rows(blocks()):
             xs = x * spec.position_scale
             rows = {drive: {"encoder_counts": _encoder_counts(spec, xs, c), "position": xs, "voltage": u}}
             if reference is not None:
                 rows[reference] = {"position": r * spec.position_scale}
+            if injection is not None:
+                rows[injection] = {"voltage": j}
             log.write(np.rint((t - checks.t0) * 1e9).astype(np.int64), rows)
     duration = float(np.rint((checks.t_last - checks.t0) * 1e9) - np.rint((checks.t_first - checks.t0) * 1e9)) * 1e-9
     return ImportResult(out, checks.n, dt, duration, meta, tuple(checks.warnings()), window=_window_record(window, checks))
@@ -533,7 +545,7 @@ def _window_record(window: TimeWindow | None, checks: _Checks) -> dict | None:
 
 def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given, encoder_resolution, attribution,
                library, parameters, units: str | None = None, reference: bool = False,
-               loop: Mapping[str, float] | None = None) -> _Spec:
+               loop: Mapping[str, float] | None = None, injection: bool = False) -> _Spec:
     """Validates everything but the samples (before any is read)."""
     units = axis_units_of(units).kind
     unknown = sorted(set(parameters) - set(ESTIMATOR_KEYS))
@@ -558,8 +570,11 @@ def _make_spec(source_file, signals, position_scale, voltage_gain, counts_given,
         loop = {key: _parameter(f"loop_{key}", loop[key]) for key in ("kp", "kv")}
         if not (loop["kp"] > 0 and loop["kv"] > 0):
             raise ServoCliError(f"invalid loop gains kp = {loop['kp']!r}, kv = {loop['kv']!r}: must be > 0")
+    if injection and loop is None:
+        raise ServoCliError("a loop injection (a voltage added to the loop's output) needs the loop: its reference "
+                            "and gains kp, kv")
     return _Spec(source_file, signals, position_scale, voltage_gain, encoder_resolution, counts_given, attribution,
-                 library, given, units, bool(reference), None if loop is None else dict(loop))
+                 library, given, units, bool(reference), None if loop is None else dict(loop), bool(injection))
 
 
 def import_arrays(
@@ -580,6 +595,7 @@ def import_arrays(
     units: str | None = None,
     reference: object | None = None,
     loop: Mapping[str, float] | None = None,
+    injection: object | None = None,
     **parameters: float | None,
 ) -> ImportResult:
     """Writes arrays of recorded samples as a log at ``output`` (atomically).
@@ -612,12 +628,15 @@ def import_arrays(
         The position reference of the drive's loop (times ``position_scale``): topic ``/reference``.
     loop : mapping, optional
         The drive's position loop ``{"kp": .., "kv": ..}`` (needs ``reference``): metadata.
+    injection : array_like, optional
+        A voltage added to the loop's output by the experiment (needs ``loop``; the recorded
+        ``voltage`` includes it; EMPS PULSES: ``pulses_N``): topic ``/loop_injection``.
     **parameters :
         ``a``, ``b``, ``k``, ``p``, ``L``, ``sigma``, ``smo_k`` (``None`` = not given), checked
         by the rules replay applies (:mod:`servo_cli.common.parameters`).
     """
     spec = _make_spec(source_file, signals, position_scale, voltage_gain, counts is not None, encoder_resolution,
-                      attribution, library, parameters, units, reference is not None, loop)
+                      attribution, library, parameters, units, reference is not None, loop, injection is not None)
     sig = spec.signals
     t = _vector(sig.get("time", "time"), time, "time signal").astype(np.float64)
     x = _vector(sig.get("position", "position"), position, "position signal").astype(np.float64)
@@ -632,9 +651,13 @@ def import_arrays(
     if reference is not None:
         r = _vector(sig.get("reference", "reference"), reference, "reference signal").astype(np.float64)
         lengths[sig.get("reference", "reference")] = r.size
+    j = None
+    if injection is not None:
+        j = _vector(sig.get("injection", "injection"), injection, "loop injection signal").astype(np.float64)
+        lengths[sig.get("injection", "injection")] = j.size
     if len(set(lengths.values())) > 1:
         raise ServoCliError("signals differ in length: " + ", ".join(f"{k!r} {v}" for k, v in lengths.items()))
-    return _import_blocks(lambda: iter([(t, x, u, c, r)]), spec, output, window=window)
+    return _import_blocks(lambda: iter([(t, x, u, c, r, j)]), spec, output, window=window)
 
 
 

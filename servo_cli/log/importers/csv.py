@@ -289,7 +289,7 @@ class _CsvSource:
                 col = {role: batch.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
                        for role, name in self.columns.items()}
                 yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"),
-                       col.get("reference"))
+                       col.get("reference"), col.get("injection"))
         except pa.ArrowInvalid as exc:
             bad = self.locator.first_bad_line(self.idx, len(self.layout.names))
             if bad is None and "Empty CSV" in str(exc):
@@ -311,6 +311,7 @@ def import_csv(
     counts_column: str | int | None = None,
     reference_column: str | int | None = None,
     loop: Mapping[str, float] | None = None,
+    injection_column: str | int | None = None,
     header: bool = True,
     position_scale: float = 1.0,
     voltage_gain: float = 1.0,
@@ -339,7 +340,8 @@ def import_csv(
     Columns are picked by header name or by 1-based number (:mod:`servo_cli.log.csv_columns`);
     ``header=False``: the file has no header row (numbers only; no units row). Every data row
     must have a number in each of them. ``reference_column``: the loop's position reference
-    (``/reference``), ``loop``: its gains (see :func:`import_arrays`). Errors name the file's line (``FILE:LINE: ...``). See
+    (``/reference``), ``loop``: its gains, ``injection_column``: a voltage added to the loop's
+    output (``/loop_injection``) (see :func:`import_arrays`). Errors name the file's line (``FILE:LINE: ...``). See
     :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
@@ -348,10 +350,12 @@ def import_csv(
         wanted["counts"] = counts_column
     if reference_column is not None:
         wanted["reference"] = reference_column
+    if injection_column is not None:
+        wanted["injection"] = injection_column
     spec = _make_spec(src, {r: str(c) for r, c in wanted.items()}, position_scale, voltage_gain,
                       counts_column is not None, encoder_resolution, attribution, library,
                       {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units,
-                      reference_column is not None, loop)
+                      reference_column is not None, loop, injection_column is not None)
     source = _CsvSource(src, wanted, delimiter, skip_rows, time_scale, header)
     spec.signals.update({role: source.layout.names[i] for role, i in source.idx.items()})
     return _import_blocks(source.blocks, spec, output, source.locator, window=window)

@@ -81,6 +81,7 @@ def import_mat(
     window: TimeWindow | None = None,
     units: str | None = None,
     reference_var: str | None = None,
+    injection_var: str | None = None,
     loop_kp_var: str | None = None,
     loop_kv_var: str | None = None,
     loop: Mapping[str, float] | None = None,
@@ -94,7 +95,9 @@ def import_mat(
     (``/reference``; skipped when the file lacks it and ``loop_kp_var`` is given, i.e. the preset
     on a file without one); ``loop_kp_var``/``loop_kv_var`` (EMPS: ``kp``, ``kv``) are scalar
     variables holding the loop gains (default: :data:`EMPS_LOOP`, when the file lacks them);
-    ``loop`` gives them explicitly. See :func:`import_arrays` for the rest.
+    ``loop`` gives them explicitly. ``injection_var`` (EMPS: ``pulses_N``, the voltage pulses the
+    PULSES recording adds to the loop's output; skipped when the file lacks it and the preset is
+    in use) is the loop injection (``/loop_injection``). See :func:`import_arrays` for the rest.
     """
     src = os.fspath(path)
     data = _read_mat(src)
@@ -130,11 +133,18 @@ def import_mat(
         if loop is None and preset:
             loop = {key: _mat_scalar(data, src, var, EMPS_LOOP[key]) if var is not None else EMPS_LOOP[key]
                     for key, var in (("kp", loop_kp_var), ("kv", loop_kv_var))}
+    injection = None
+    if injection_var is not None and (injection_var in data or not preset) and loop is not None:
+        injection = _mat_variable(data, src, injection_var, "loop injection")
+        signals["injection"] = injection_var
+    elif injection_var is not None and not preset:
+        raise ServoCliError(f"{src}: a loop injection ({injection_var!r}) needs the loop: --reference and "
+                            "--loop-kp/--loop-kv")
     return import_arrays(
         t, x, u, output, source_file=src, signals=signals, position_scale=position_scale, voltage_gain=gain,
         counts=counts, encoder_resolution=encoder_resolution, attribution=attribution, library=library,
         a=a, b=b, k=k, p=p, L=L, sigma=sigma, smo_k=smo_k, window=window, units=units,
-        reference=reference, loop=loop,
+        reference=reference, loop=loop, injection=injection,
     )
 
 
