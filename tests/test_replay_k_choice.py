@@ -1,5 +1,5 @@
 """``replay`` without ``--k``: k chosen from the log by identify's rule (servo_cli.replay.choose_k),
-with the precedence --k > the log's metadata k > chosen, and the choice reported (printed and
+with the precedence --k > the model file's [estimators] > the log's metadata k > chosen, and the choice reported (printed and
 ``k_choice`` in --json). The noise share of the chosen k is re-derived with scipy."""
 from __future__ import annotations
 
@@ -107,6 +107,31 @@ def test_metadata_k_wins_over_the_choice(foreign, capsys):
     assert d["k_choice"]["source"] == "metadata" and "(the log's metadata)" in d["k_choice"]["reason"]
     d, _ = _replay_json(capsys, with_k, "--model", model, "--estimator", "uio", "--k", "0.001")
     assert d["parameters"]["k"] == 0.001 and d["k_choice"]["source"] == "option"
+
+
+def test_the_models_estimator_values_come_before_the_metadata(foreign, capsys):
+    """[estimators] k, p of the model file: over the log's metadata k (0.003) and the choice;
+    --k and --p over the model file; a bad value is a one-line error naming the file."""
+    folder, path, model, run = foreign
+    with_k = folder / "with_k_meta.mcap"
+    import_arrays(run.time, run.position, run.voltage, with_k, k=0.003)
+    settled = folder / "settled.toml"
+    settled.write_text(model.read_text() + "\n[estimators]\nk = 0.004\np = 150.0\n")
+    for log in (path, with_k):
+        d, _ = _replay_json(capsys, log, "--model", settled, "--estimator", "uio,eso")
+        assert d["parameters"]["k"] == 0.004 and d["parameters"]["p"] == 150.0
+        assert d["k_choice"]["source"] == "model" and "[estimators]" in d["k_choice"]["reason"]
+    d, _ = _replay_json(capsys, with_k, "--model", settled, "--estimator", "uio,eso", "--k", "0.001", "--p", "90")
+    assert d["parameters"]["k"] == 0.001 and d["parameters"]["p"] == 90.0 and d["k_choice"]["source"] == "option"
+    bad = folder / "bad_estimators.toml"
+    bad.write_text(model.read_text() + "\n[estimators]\nk = -1.0\n")
+    assert main(["replay", str(path), "--model", str(bad), "--estimator", "uio", "-q"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "bad_estimators.toml" in err and "[estimators] k" in err and len(err.splitlines()) == 1
+    typo = folder / "typo.toml"
+    typo.write_text(model.read_text() + "\n[estimators]\nkk = 0.01\n")
+    assert main(["replay", str(path), "--model", str(typo), "--estimator", "uio", "-q"]) == 1
+    assert "unknown key 'kk' in [estimators]" in capsys.readouterr().err
 
 
 def test_no_k_needed_no_choice(foreign, capsys):

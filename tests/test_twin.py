@@ -491,3 +491,24 @@ def test_cluster_robust_errors_match_the_spread_of_estimates_with_correlated_res
     spread = np.std(estimates, axis=0)
     np.testing.assert_allclose(np.mean(robust, axis=0), spread, rtol=0.15)
     assert np.all(np.mean(textbook, axis=0) < 0.4 * spread)
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_breakaway_at_the_static_level_of_each_direction(direction):
+    """From standstill the axis slips only when the net force u - F_p(x) - offset passes the
+    static level of its direction, F_c+ + Delta forward and F_c- + Delta backward (different
+    here): 0.5 % below it stays stuck exactly; 0.5 % above it moves, in that direction, with the
+    acceleration of the hybrid model's first instant."""
+    m = Hybrid(-20.0, 2.0, 6.0, 10.0, d=1.5, vs=0.02, offset=0.7)
+    level = (m.fcp if direction > 0 else m.fcn) + m.d
+    twin = m.twin()
+    dt = np.full(20, 1e-3)
+    for factor, moves in ((0.995, False), (1.005, True)):
+        u = np.full(21, m.offset + direction * factor * level)
+        x, v = twin.simulate_open(0.0, 0.0, u, dt)
+        x_ref, v_ref = m.open_loop(0.0, 0.0, u, dt)
+        if not moves:
+            assert np.all(v == 0.0) and np.all(x == 0.0)
+        else:
+            assert np.all(direction * v[1:] > 0)
+            np.testing.assert_allclose(x, x_ref, atol=1e-9 * np.max(np.abs(x_ref)))

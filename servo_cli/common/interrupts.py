@@ -13,7 +13,6 @@ of a local pool die with their client (docs/errors.md, "Interrupts").
 """
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import sys
@@ -79,6 +78,8 @@ def init_worker(parent: int | None = None) -> None:
     signal.signal(signal.SIGTERM, _worker_sigterm)
     if sys.platform.startswith("linux"):
         try:
+            import ctypes  # here: only pool workers need it (the CLI's start-up does not)
+
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
         except (OSError, AttributeError):  # pragma: no cover

@@ -19,6 +19,9 @@ Layout (docs/identify.md)::
     [identification.interval95_statistical]  # value +- t stderr
     [identification.interval95]  # the total: value +- (t stderr + systematic)
 
+    [estimators]                 # optional, by hand: replay's estimator parameters for this axis
+    k = 0.01                     # s (also p, L, sigma, smo_k: replay's option names)
+
     [[position_force]]           # optional: F_p(x) = sum_n A_n sin(n 2 pi x / period + phase_n)
     period = 6.283185            # (servo_cli.common.position_force; identify --position-force)
     [[position_force.harmonics]]
@@ -26,7 +29,10 @@ Layout (docs/identify.md)::
     amplitude = 0.113
     phase = 1.571
 
-``[plant]`` holds only names simulate knows; ``[identification]`` is descriptive (simulate
+``[estimators]`` (optional; identify does not write it) holds the estimator parameters a user
+settled on for this axis (``k``, ``p``, ``L``, ``sigma``, ``smo_k``): ``replay --model`` takes
+them before the log's metadata and before choosing ``k`` from the log; its options win over
+both. ``[plant]`` holds only names simulate knows; ``[identification]`` is descriptive (simulate
 ignores it, replay and import use ``a`` and ``b`` of ``[plant]``). Reading checks the keys:
 an unknown table, an unknown key in either table, a missing ``a`` or ``b``, or a plant value
 that is not a finite number or is out of its physical range (``servo_cli.common.parameters.BOUNDS``:
@@ -47,6 +53,9 @@ from servo_cli.common.units import KINDS as UNIT_KINDS
 
 PLANT_TABLE = "plant"
 INFO_TABLE = "identification"
+ESTIMATOR_TABLE = "estimators"
+#: Keys of the optional [estimators] table (replay's estimator parameters).
+ESTIMATOR_KEYS = ("k", "p", "L", "sigma", "smo_k")
 #: Plant keys the model file may hold (a subset of simulate's parameter names).
 PLANT_KEYS = ("a", "b", "friction_static", "friction_coulomb", "stribeck_velocity", "friction_viscous",
               "ripple_amplitude", "ripple_omega", "ripple_phase")
@@ -66,10 +75,11 @@ def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
     from a model file, checked (``position_force`` empty when the file has none)."""
     path = os.fspath(path)
     data = read_toml(path)
-    unknown = sorted(set(data) - {PLANT_TABLE, INFO_TABLE, POSITION_FORCE_TABLE})
+    unknown = sorted(set(data) - {PLANT_TABLE, INFO_TABLE, ESTIMATOR_TABLE, POSITION_FORCE_TABLE})
     if unknown:
         raise ServoCliError(f"{path}: unknown key or table {unknown[0]!r} in a model file "
-                            f"(expected [{PLANT_TABLE}], [{INFO_TABLE}] and [[{POSITION_FORCE_TABLE}]])")
+                            f"(expected [{PLANT_TABLE}], [{INFO_TABLE}], [{ESTIMATOR_TABLE}] and "
+                            f"[[{POSITION_FORCE_TABLE}]])")
     plant = data.get(PLANT_TABLE)
     if not isinstance(plant, dict):
         raise ServoCliError(f"{path}: no [{PLANT_TABLE}] table (a model file written by servo-cli identify has one)")
@@ -83,7 +93,26 @@ def read_model(path: str | os.PathLike[str]) -> dict[str, Any]:
     if "units" in info and info["units"] not in UNIT_KINDS:
         raise ServoCliError(f"{path}: [{INFO_TABLE}] units = {info['units']!r}: expected linear or rotary")
     terms = from_toml(data[POSITION_FORCE_TABLE], path) if POSITION_FORCE_TABLE in data else ()
-    return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info, POSITION_FORCE_TABLE: terms}
+    estimators = _estimators(data.get(ESTIMATOR_TABLE, {}), path)
+    return {PLANT_TABLE: {k: float(v) for k, v in plant.items()}, INFO_TABLE: info, POSITION_FORCE_TABLE: terms,
+            ESTIMATOR_TABLE: estimators}
+
+
+def _estimators(table: Any, path: str) -> dict[str, float]:
+    """The [estimators] table checked: known keys, numbers within replay's ranges."""
+    if not isinstance(table, dict):
+        raise ServoCliError(f"{path}: {ESTIMATOR_TABLE} must be a table")
+    unknown = sorted(set(table) - set(ESTIMATOR_KEYS))
+    if unknown:
+        raise ServoCliError(f"{path}: unknown key {unknown[0]!r} in [{ESTIMATOR_TABLE}] (expected some of "
+                            f"{', '.join(ESTIMATOR_KEYS)})")
+    out = {}
+    for key, value in table.items():
+        v = number(value, path, f"[{ESTIMATOR_TABLE}] {key}")
+        if not in_bounds(key, v):
+            raise ServoCliError(f"{path}: [{ESTIMATOR_TABLE}] {key} = {value!r}: must be {rule_of(key)}")
+        out[key] = v
+    return out
 
 
 def model_dict(model: Mapping[str, Any]) -> dict[str, Any]:

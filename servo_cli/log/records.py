@@ -9,8 +9,8 @@ decoded in bulk with numpy by the writer and reader instead.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 __all__ = [
     "MAGIC",
@@ -156,8 +156,7 @@ _U64 = struct.Struct("<Q")
 # ----------------------------------------------------------------------------- records
 
 
-@dataclass(frozen=True)
-class HeaderRecord:
+class HeaderRecord(NamedTuple):
     profile: str
     library: str
 
@@ -170,8 +169,7 @@ class HeaderRecord:
         return cls(c.string(), c.string())
 
 
-@dataclass(frozen=True)
-class FooterRecord:
+class FooterRecord(NamedTuple):
     summary_start: int
     summary_offset_start: int
     summary_crc: int
@@ -189,8 +187,7 @@ class FooterRecord:
         return cls(*Cursor(content, "Footer").unpack(cls._FMT))
 
 
-@dataclass(frozen=True)
-class SchemaRecord:
+class SchemaRecord(NamedTuple):
     id: int
     name: str
     encoding: str
@@ -206,8 +203,7 @@ class SchemaRecord:
         return cls(c.u16(), c.string(), c.string(), c.bytes_u32())
 
 
-@dataclass(frozen=True)
-class ChannelRecord:
+class ChannelRecord(NamedTuple):
     id: int
     schema_id: int
     topic: str
@@ -226,8 +222,7 @@ class ChannelRecord:
         return cls(c.u16(), c.u16(), c.string(), c.string(), c.map_str())
 
 
-@dataclass(frozen=True)
-class ChunkHeader:
+class ChunkHeader(NamedTuple):
     """A Chunk record without its ``records`` bytes (which follow ``header_size`` bytes in)."""
 
     message_start_time: int
@@ -267,8 +262,7 @@ class ChunkHeader:
         return cls(start, end, usize, crc, compression, c.u64())
 
 
-@dataclass(frozen=True)
-class ChunkIndexRecord:
+class ChunkIndexRecord(NamedTuple):
     message_start_time: int
     message_end_time: int
     chunk_start_offset: int
@@ -305,8 +299,7 @@ class ChunkIndexRecord:
         return cls(start, end, offset, length, offsets, mi_length, compression, c.u64(), c.u64())
 
 
-@dataclass(frozen=True)
-class StatisticsRecord:
+class StatisticsRecord(NamedTuple):
     """The MCAP Statistics record: counts of messages, schemas, channels, attachments, metadata
     records and chunks, the first and last message log times [ns] and the message count of each
     channel id."""
@@ -344,8 +337,7 @@ class StatisticsRecord:
         return cls(*c.unpack(cls._FMT), c.map_u16_u64())
 
 
-@dataclass(frozen=True)
-class MetadataRecord:
+class MetadataRecord(NamedTuple):
     name: str
     metadata: dict[str, str]
 
@@ -358,8 +350,7 @@ class MetadataRecord:
         return cls(c.string(), c.map_str())
 
 
-@dataclass(frozen=True)
-class MetadataIndexRecord:
+class MetadataIndexRecord(NamedTuple):
     offset: int
     length: int
     name: str
@@ -375,8 +366,7 @@ class MetadataIndexRecord:
         return cls(c.u64(), c.u64(), c.string())
 
 
-@dataclass(frozen=True)
-class SummaryOffsetRecord:
+class SummaryOffsetRecord(NamedTuple):
     group_opcode: int
     group_start: int
     group_length: int

@@ -238,7 +238,9 @@ def resolve(reader: LogReader, options: ReplayOptions, *, sigma_derivable: bool 
     position, voltage, truth = resolve_signals(reader, options, meta)
     scale, gain = resolve_scales(options, meta, path)
     params = resolve_parameters(options, meta, path)
-    k_source = "option" if options.parameters.k is not None else ("metadata" if params.get("k") is not None else None)
+    model_k = ((options.model or {}).get("estimators") or {}).get("k")
+    k_source = ("option" if options.parameters.k is not None else "model" if model_k is not None
+                else ("metadata" if params.get("k") is not None else None))
     choose = k_choosable and k_source is None and needs_k(params, options.estimators)
     if choose:  # what else is missing is an error now, before the log is read
         pending = dict(params, k=1.0)
@@ -266,12 +268,13 @@ def _k_choice(reader: LogReader, options: ReplayOptions, res: dict, position: Si
     """Where ``k`` comes from, and why: ``--k``, else the log's metadata, else (``res["choose_k"]``)
     chosen from the log's first HEAD_SAMPLES paired samples (within the window) by
     :func:`.choose_k.choose_k`, which then sets ``res["params"]["k"]`` and its defaults. A
-    model file's ``[identification] k`` is not used (docs/replay.md, "k from the log")."""
+    model file's ``[estimators] k`` comes before the metadata (:func:`.signals.resolve_parameters`);
+    its ``[identification] k`` (identify's filters) is not used (docs/replay.md, "k from the log")."""
     params = res["params"]
     if not res["choose_k"]:
         if params.get("k") is None:
             return None
-        why = "--k" if res["k_source"] == "option" else "the log's metadata"
+        why = {"option": "--k", "model": "the model file's [estimators]"}.get(res["k_source"], "the log's metadata")
         return {"k": params["k"], "source": res["k_source"], "reason": f"k = {params['k'] * 1e3:.4g} ms ({why})"}
     ts, xs, us, n = [], [], [], 0
     blocks = _PairedBlocks(reader, position, voltage, None, tol_ns, options.window)

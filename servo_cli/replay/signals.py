@@ -92,10 +92,14 @@ def resolve_scales(options, meta: dict, path: str) -> tuple[float, float]:
 
 
 def resolve_parameters(options, meta: dict, path: str) -> dict[str, float | None]:
-    """Each parameter from the options, else the metadata, else None."""
+    """Each parameter from the options, else the model file's ``[estimators]`` table
+    (``options.model``, when given), else the log's metadata, else None."""
+    from_model = (options.model or {}).get("estimators", {}) if getattr(options, "model", None) else {}
     params: dict[str, float | None] = {}
     for key in PARAMETER_KEYS:
         given = getattr(options.parameters, key)
+        if given is None:
+            given = from_model.get(key)
         params[key] = given if given is not None else meta_float(meta, key, path)
     return params
 
