@@ -16,7 +16,8 @@ set(SERVO_UIO_TESTS
   test_position_force_map
   test_axis_twin
   test_reverse_filter
-  test_online_identifier)
+  test_online_identifier
+  test_self_commissioning)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)
