@@ -196,3 +196,32 @@ def test_cli_json(tmp_path, capsys):
     code = main(["import", str(tmp_path / "x.csv"), "--records", "a", "--time", "t", "--position", "x", "--voltage",
                  "u", "-o", str(tmp_path / "c.mcap")])
     assert code == 2 and "--records names the array of records of a JSON document" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("lines", [False, True])
+def test_reference_loop_and_injection_columns(tmp_path, capsys, lines):
+    """--reference, --loop-kp/--loop-kv and --loop-injection on JSON (a document or JSON Lines):
+    /reference and /loop_injection hold the keys' numbers at the /drive times, the metadata the
+    loop."""
+    t, x, u = _signals()
+    r = 0.9 * x
+    j = np.where(np.arange(N) % 50 < 25, 0.5, 0.0)
+    rows = [{"t": a, "s": {"x": b, "u": c, "r": d, "j": e}} for a, b, c, d, e in zip(t, x, u, r, j)]
+    src = tmp_path / ("run.jsonl" if lines else "run.json")
+    src.write_text("\n".join(json.dumps(row) for row in rows) if lines else json.dumps(rows))
+    out = tmp_path / "a.mcap"
+    code = main(["import", str(src), "--time", "t", "--position", "s.x", "--voltage", "s.u", "--reference", "s.r",
+                 "--loop-kp", "40", "--loop-kv", "3", "--loop-injection", "s.j", "--position-scale", "1e-3",
+                 "-o", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert "injection /loop_injection:voltage" in capsys.readouterr().out
+    meta = _check_log(out, t, x, u, scale=1e-3)
+    assert meta["reference_topic"] == "/reference:position" and float(meta["loop_kp"]) == 40.0
+    assert meta["loop_injection_topic"] == "/loop_injection:voltage"
+    with LogReader(out) as reader:
+        data = reader.read_all([topics.REFERENCE_TOPIC, topics.LOOP_INJECTION_TOPIC])
+    np.testing.assert_allclose(data[topics.REFERENCE_TOPIC]["position"], r * 1e-3, rtol=0, atol=1e-18)
+    np.testing.assert_array_equal(data[topics.LOOP_INJECTION_TOPIC]["voltage"], j)
+    code = main(["import", str(src), "--time", "t", "--position", "s.x", "--voltage", "s.u",
+                 "--loop-injection", "s.j", "-o", str(tmp_path / "b.mcap")])
+    assert code == 2 and "--loop-injection needs the loop" in capsys.readouterr().err

@@ -206,8 +206,6 @@ def import_command(file, output, force, kind, records, emps, time_name, position
         raise click.UsageError("--loop-kp and --loop-kv go together (the loop's two gains)")
     if loop_kp is not None and reference_name is None and not emps:
         raise click.UsageError("--loop-kp/--loop-kv need --reference (the loop's position reference)")
-    if reference_name is not None and kind == "json":
-        raise click.UsageError("--reference: for .mat and CSV files (a JSON import has no reference column yet)")
     if injection_name is not None and loop_kp is None and not emps:
         raise click.UsageError("--loop-injection needs the loop (--reference, --loop-kp, --loop-kv)")
     csv_only = {"delimiter": delimiter, "skip_rows": skip_rows, "time_scale": time_scale, "header": not no_header}

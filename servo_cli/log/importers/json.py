@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+from typing import Mapping
 
 import numpy as np
 
@@ -282,7 +283,8 @@ class _JsonSource:
                                                 f"{listed(table.column_names)})")
                 col[role] = _numbers(table.column(name).combine_chunks(), name, self.locator)
             offset += table.num_rows
-            yield col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts")
+            yield (col["time"] * self.time_scale, col["position"], col["voltage"], col.get("counts"),
+                   col.get("reference"), col.get("injection"))
         self.locator.offset = 0
 
 
@@ -295,6 +297,9 @@ def import_json(
     position_column: str | int,
     voltage_column: str | int,
     counts_column: str | int | None = None,
+    reference_column: str | int | None = None,
+    loop: Mapping[str, float] | None = None,
+    injection_column: str | int | None = None,
     records: str | None = None,
     lines: bool | None = None,
     position_scale: float = 1.0,
@@ -316,15 +321,19 @@ def import_json(
     """Imports a JSON document holding an array of records (``records``: its dotted key; see
     :func:`find_records`) or a JSON Lines file (``lines``: None detects it) into a log. The
     columns are picked by key (dotted for nested objects) or by 1-based number; ``time_scale``
-    is seconds per unit of the time key (default 1). See :func:`.common.import_arrays` for the rest.
+    is seconds per unit of the time key (default 1). ``reference_column``, ``loop`` and
+    ``injection_column``: the drive's loop, as for CSV (:func:`.csv.import_csv`). See
+    :func:`.common.import_arrays` for the rest.
     """
     src = os.fspath(path)
     wanted = {"time": time_column, "position": position_column, "voltage": voltage_column}
-    if counts_column is not None:
-        wanted["counts"] = counts_column
+    for role, column in (("counts", counts_column), ("reference", reference_column), ("injection", injection_column)):
+        if column is not None:
+            wanted[role] = column
     spec = _make_spec(src, {r: str(c) for r, c in wanted.items()}, position_scale, voltage_gain,
                       counts_column is not None, encoder_resolution, attribution, library,
-                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units)
+                      {"a": a, "b": b, "k": k, "p": p, "L": L, "sigma": sigma, "smo_k": smo_k}, units,
+                      reference_column is not None, loop, injection_column is not None)
     source = _JsonSource(src, wanted, records, lines, time_scale)
     spec.signals.update(source.columns)
     if not source.lines:
