@@ -10,6 +10,13 @@ object).
 
 ``servo-cli`` is ``python -m servo_cli`` here (the entry point script of an install runs the
 same code: ``servo_cli.cli.app:main``, after importing the package).
+
+Bytecode: an installed package has its ``.pyc`` files (pip compiles them on install), as numpy
+has. So the children run with bytecode caching on (``PYTHONDONTWRITEBYTECODE`` removed from
+their environment) and the source tree's ``.pyc`` in a temporary ``PYTHONPYCACHEPREFIX``,
+written by the warm-up run. ``--no-bytecode`` keeps the caller's environment instead (with
+``PYTHONDONTWRITEBYTECODE=1`` every servo_cli module is compiled from source at each run,
+which numpy, installed, never is).
 """
 from __future__ import annotations
 
@@ -43,8 +50,15 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=21)
     parser.add_argument("--log", default="logs/emps.mcap")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--no-bytecode", action="store_true",
+                        help="keep the environment's bytecode setting (see the module notes)")
     args = parser.parse_args()
     env = dict(os.environ)
+    if not args.no_bytecode:
+        import tempfile
+
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = tempfile.mkdtemp(prefix="servo_startup_pyc_")
     env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     py = sys.executable
     commands = {
@@ -61,6 +75,7 @@ def main() -> None:
     wall = {name: statistics.median(w for w, _ in t) for name, t in times.items()}
     cpu = {name: statistics.median(c for _, c in t) for name, t in times.items()}
     doc = {"runs": args.runs, "python": sys.version.split()[0], "load_average": os.getloadavg(),
+           "bytecode": not args.no_bytecode,
            "median_wall_s": wall, "median_cpu_s": cpu,
            "wall_ratio_to_numpy": {name: m / wall["import numpy"] for name, m in wall.items()},
            "cpu_ratio_to_numpy": {name: m / cpu["import numpy"] for name, m in cpu.items()}}
@@ -68,7 +83,7 @@ def main() -> None:
         print(json.dumps(doc))
         return
     print(f"{args.runs} runs each, medians (python {doc['python']}, {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.2f} at the end)")
+          f"load average {os.getloadavg()[0]:.2f} at the end, bytecode {'cached' if doc['bytecode'] else 'as the environment says'})")
     print(f"  {'':<40} {'wall':>9} {'ratio':>6}   {'CPU':>9} {'ratio':>6}")
     for name in commands:
         print(f"  {name:<40} {wall[name] * 1e3:6.1f} ms {wall[name] / wall['import numpy']:5.2f}x   "
