@@ -949,3 +949,54 @@ MUTANTS += [
     m("refine-robust-bread", "servo_cli/twin/refine.py", "cov = a_inv @ b @ a_inv", "cov = 1.5 * a_inv @ b @ a_inv",
       "intervals: sandwich covariance +50 % (standard errors +22 %)", pytest=["tests/test_twin.py"]),
 ]
+# -- online_identifier.hpp ([5/7]) and reverse_filter.hpp / replay --smooth ([6/7]) -------------
+PY_ONLINE = ["tests/identify/test_online_identifier.py"]
+CT_ONLINE = ["test_online_identifier"]
+P = H + "online_identifier.hpp"
+MUTANTS += [
+    m("oi-bierman-d", P, "d_[j] = d_[j] * previous / (beta * lambda);", "d_[j] = d_[j] * previous / beta;",
+      "Bierman: D not divided by lambda (no forgetting in P)", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-bierman-mu", P, "const Scalar mu = -f[j] / previous;", "const Scalar mu = f[j] / previous;",
+      "Bierman: sign of mu (U update)", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-gain", P, "theta_[i] += nu[i] / beta * e;", "theta_[i] += Scalar(1.01) * nu[i] / beta * e;",
+      "RLS gain +1 %", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-regressor-a-sign", P, "phi[1] = -position_.derivative();", "phi[1] = position_.derivative();",
+      "regressor of a: sign", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-trace-bound", P, "trace() <= params_.trace_bound ? params_.forgetting", "trace() >= params_.trace_bound ? params_.forgetting",
+      "bounded trace inverted (forgets only above the bound)", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-sigma2", P, "sigma2_ += (e * e - sigma2_) / weight_;", "sigma2_ += (e * e - sigma2_) / (weight_ + Scalar(1));",
+      "residual variance: weight off by one", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-min-speed", P, "if (!(std::fabs(velocity_.derivative()) > params_.min_speed &&",
+      "if (!(std::fabs(velocity_.derivative()) >= Scalar(2) * params_.min_speed &&",
+      "row selection at twice min_speed", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-low-weight", P, "low_.second() <= params_.max_low_weight)) return false;",
+      "low_.second() <= Scalar(2) * params_.max_low_weight)) return false;", "low-speed share allowed doubled",
+      ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-asymmetric-negative", P, "(v < Scalar(0) ? Scalar(-1) : Scalar(0));", "(v < Scalar(0) ? Scalar(1) : Scalar(0));",
+      "asymmetric: the negative level's regressor sign", ctest=CT_ONLINE, pytest=PY_ONLINE),
+    m("oi-excited", P, "if (!(covariance_diagonal(i) < params_.excited_ratio * params_.p0)) return false;",
+      "if (!(covariance_diagonal(i) < Scalar(10) * params_.excited_ratio * params_.p0)) return false;",
+      "excited flag 10 times too lenient", ctest=CT_ONLINE, pytest=PY_ONLINE),
+]
+P = H + "reverse_filter.hpp"
+PY_SMOOTH = ["tests/test_replay_smooth.py"]
+CT_SMOOTH = ["test_reverse_filter"]
+MUTANTS += [
+    m("rf-ramp", P, "y_[i] = c_.pole * before + c_.ramp_previous * previous + c_.ramp_current * current;",
+      "y_[i] = c_.pole * before + c_.ramp_current * previous + c_.ramp_previous * current;",
+      "backward pass: the ramp's two input weights swapped", ctest=CT_SMOOTH, pytest=PY_SMOOTH),
+    m("rf-cache", P, "if (!(h == h_)) {", "if (h_ < Scalar(0)) {",
+      "coefficients computed once (the first interval's) on an irregular record", ctest=CT_SMOOTH, pytest=PY_SMOOTH),
+    m("rf-start", P, "for (int i = 0; i < params_.order; ++i) y_[i] = f;", "for (int i = 0; i < params_.order; ++i) y_[i] = Scalar(0);",
+      "a segment's backward pass starts from 0, not from its last sample", ctest=CT_SMOOTH, pytest=PY_SMOOTH),
+]
+P = "servo_cli/replay/smooth.py"
+MUTANTS += [
+    m("smooth-uio-order", P, 'out[name] = (float(params["k"]), 2 if uio_form == "position" else 1)',
+      'out[name] = (float(params["k"]), 1)', "smooth: the position-form UIO's backward pass of order 1, not 2",
+      pytest=PY_SMOOTH),
+    m("smooth-eso-tau", P, 'out[name] = (1.0 / float(params["p"]), 2)', 'out[name] = (1.01 / float(params["p"]), 2)',
+      "smooth: the ESO's backward time constant +1 %", pytest=PY_SMOOTH),
+    m("smooth-ndo-tau", P, 'out[name] = (1.0 / float(params["L"]), 1)', 'out[name] = (1.0 / float(params["L"]), 2)',
+      "smooth: the NDO's backward pass of order 2, not 1", pytest=PY_SMOOTH),
+]
