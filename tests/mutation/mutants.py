@@ -1000,3 +1000,20 @@ MUTANTS += [
     m("smooth-ndo-tau", P, 'out[name] = (1.0 / float(params["L"]), 1)', 'out[name] = (1.0 / float(params["L"]), 2)',
       "smooth: the NDO's backward pass of order 2, not 1", pytest=PY_SMOOTH),
 ]
+# -- derived parameters' standard errors (issue 26: the delta method against finite differences) --
+P = "servo_cli/identify/models.py"
+PY_DERIVED = ["tests/identify/test_derived_stderr.py"]
+MUTANTS += [
+    m("der-ripple-phase-gradient", P, "gp = np.array([-s, c]) / amp**2\n            errors[\"ripple_amplitude\"]",
+      "gp = np.array([-s, c]) / amp\n            errors[\"ripple_amplitude\"]", "ripple phase's standard error: dphi/d(c, s) over A, not A^2",
+      pytest=PY_DERIVED),
+    m("der-asym-offset-se", P, 'put("offset", {"friction_coulomb_positive": 0.5, "friction_coulomb_negative": -0.5})',
+      'put("offset", {"friction_coulomb_positive": 0.5, "friction_coulomb_negative": 0.5})',
+      "asymmetric offset: (Fc+ + Fc-)/2 (value and error)", pytest=PY_DERIVED),
+    m("der-static-se", P, 'put("friction_static", {"friction_coulomb": 1.0, "stribeck_excess": 1.0})',
+      'put("friction_static", {"friction_coulomb": 1.0, "stribeck_excess": 0.99})',
+      "friction_static: the excess weighed 0.99", pytest=PY_DERIVED),
+    m("der-pf-phase-gradient", P, "gp = np.array([-s, c]) / amp**2\n        return (amp,",
+      "gp = np.array([-s, c]) / (1.01 * amp**2)\n        return (amp,", "position-force phase's standard error -1 %",
+      pytest=PY_DERIVED),
+]
