@@ -1017,3 +1017,22 @@ MUTANTS += [
       "gp = np.array([-s, c]) / (1.01 * amp**2)\n        return (amp,", "position-force phase's standard error -1 %",
       pytest=PY_DERIVED),
 ]
+# -- parser bounds at their boundary (issue 26: tests/log/test_limit_boundaries.py) -------------
+PY_BOUNDS = ["tests/log/test_limit_boundaries.py"]
+MUTANTS += [
+    m("bound-chunk-bytes", "servo_cli/log/limits.py", "if uncompressed_size > self.max_chunk_bytes:",
+      "if uncompressed_size >= self.max_chunk_bytes:", "a chunk of exactly max_chunk_bytes refused", pytest=PY_BOUNDS),
+    m("bound-ratio-free", "servo_cli/log/limits.py", "and uncompressed_size > RATIO_FREE_BYTES",
+      "and uncompressed_size >= RATIO_FREE_BYTES", "a chunk of exactly RATIO_FREE_BYTES held to the ratio",
+      pytest=PY_BOUNDS),
+    m("bound-ratio", "servo_cli/log/limits.py", "and uncompressed_size > self.max_ratio * max(compressed_size, 1)",
+      "and uncompressed_size >= self.max_ratio * max(compressed_size, 1)", "a ratio of exactly max_ratio refused",
+      pytest=PY_BOUNDS),
+    m("bound-yaml-depth", "servo_cli/log/rosbag2.py", "if self.depth > MAX_YAML_DEPTH:", "if self.depth >= MAX_YAML_DEPTH:",
+      "YAML nested exactly MAX_YAML_DEPTH deep refused", pytest=PY_BOUNDS),
+    m("bound-metadata-bytes", "servo_cli/log/rosbag2.py", "if len(data) > MAX_METADATA_BYTES:",
+      "if len(data) >= MAX_METADATA_BYTES:", "metadata.yaml of exactly MAX_METADATA_BYTES refused", pytest=PY_BOUNDS),
+    m("bound-cdr-padding", "cpp/python/log_decode.cpp", "l > payload_size + max_padding)",
+      "l >= payload_size + max_padding)", "a payload with exactly max_padding trailing bytes refused",
+      pytest=PY_BOUNDS),
+]
