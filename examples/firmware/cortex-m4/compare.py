@@ -3,6 +3,7 @@
 
   compare.py demo MCU.txt HOST.txt [--exact]   exit 0 on a match
   compare.py libm MCU.txt HOST.txt             prints how newlib's and glibc's results differ
+  compare.py online MCU.txt HOST.txt           online_bench (issue 24): exit 0 when bit-identical
 
 demo: lines `name = value` are compared, `#` lines ignored.
 - Must be equal as text on both: the parameter checks, `samples`, the point-to-point move
@@ -16,6 +17,16 @@ demo: lines `name = value` are compared, `#` lines ignored.
   of 1001 positions, its largest value) and `rotary.*` (the UIO with the exported parameters on
   a rotary move): the map's phase goes through sinf/cosf, so within MODEL_TOLERANCES unless the
   digests (`map.digest`, `rotary.digest`) are equal (or `--exact`), then bit-identical.
+
+online: every `online.*` line of online_bench (the simulated signal's digest, the final
+estimates, standard errors, residual variance, trace, updates of `step(x, u)` and of
+`step(x, u, dt)`) must be equal as text (bit-identical floats), and `result = PASS` on both.
+The signal and the steps are float + - * /, compares and fabs (IEEE-754, -ffp-contract=off;
+the discretisation's double + - * / are correctly rounded by libgcc as by SSE2);
+the only libm call is the double `exp` of the chains' discretisation (once in `set_params`,
+and per step in `step(x, u, dt)`), rounded to float, where newlib and glibc agree on these
+arguments (a difference would show here as a mismatch: the comparison demands bit-identity).
+The `bench.*`/`stack.*` lines are the MCU's alone (informative).
 """
 import math
 import struct
@@ -109,6 +120,27 @@ def demo(mcu_path, host_path, exact):
     return 0 if not problems else 1
 
 
+def online(mcu_path, host_path):
+    mcu, host = parse(mcu_path), parse(host_path)
+    problems = []
+    for side, values in (("mcu", mcu), ("host", host)):
+        if values.get("result") != "PASS":
+            problems.append(f"{side}: result = {values.get('result', '(missing)')}")
+    keys = sorted(k for k in host if k.startswith("online."))
+    if not any(k.endswith(".digest") and k != "online.signal.digest" for k in keys):
+        problems.append("online: no estimate digests in the host output")
+    for key in sorted(set(keys) | {k for k in mcu if k.startswith("online.")}):
+        if mcu.get(key) != host.get(key):
+            problems.append(f"{key}: mcu {mcu.get(key)!r} != host {host.get(key)!r} (must be bit-identical)")
+    for run in ("fixed", "interval"):
+        print(f"online {run}: digest mcu {mcu.get(f'online.{run}.digest')} host {host.get(f'online.{run}.digest')}, "
+              f"updates {mcu.get(f'online.{run}.updates')}, b {mcu.get(f'online.{run}.b', '?').split(' ')[-1]}")
+    for p in problems:
+        print("FAIL:", p)
+    print("online comparison:", f"MATCH (bit-identical, {len(keys)} values)" if not problems else "MISMATCH")
+    return 0 if not problems else 1
+
+
 def libm(mcu_path, host_path):
     def rows(path):
         with open(path, encoding="utf-8", errors="replace") as f:
@@ -182,6 +214,8 @@ def compare_values(mcu: dict, host: dict, tolerances: dict, strict: bool) -> lis
 def main(argv):
     if len(argv) >= 4 and argv[1] == "demo":
         return demo(argv[2], argv[3], "--exact" in argv[4:])
+    if len(argv) == 4 and argv[1] == "online":
+        return online(argv[2], argv[3])
     if len(argv) == 4 and argv[1] == "libm":
         return libm(argv[2], argv[3])
     print(__doc__)

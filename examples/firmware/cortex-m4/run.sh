@@ -16,7 +16,11 @@
 # 7. the position force map (issue 22): map_bench.elf under qemu -icount (executed instructions
 #    per evaluation, N = 1, 3, 8 harmonics, and the stack a call touches; informative), and
 #    whether the committed axis_model.hpp is what `servo-cli export-firmware axis_model.toml`
-#    writes (when servo_cli can be imported; tests/test_export_firmware.py checks it too).
+#    writes (when servo_cli can be imported; tests/test_export_firmware.py checks it too);
+# 8. the recursive identifier (issue 24): online_bench.elf under qemu -icount (executed
+#    instructions per OnlineIdentifier<float>::step, update and early-out paths, and its stack;
+#    informative) and online_bench_host: the final estimates must be bit-identical
+#    (compare.py online).
 # Exits 0 only if all pass. Needs: install-toolchain.sh (arm-none-eabi-gcc, newlib, QEMU),
 # cmake >= 3.21, python3, Eigen (cmeel-eigen wheel or /usr/include/eigen3).
 # Environment: SERVO_UIO_FW_BUILD (build folder, default build/firmware), SERVO_UIO_JOBS (2),
@@ -72,12 +76,12 @@ mcu_ok=0
 host_ok=0
 configure "$mcu" "$build/m4.log" -DCMAKE_TOOLCHAIN_FILE="$toolchain" && mcu_ok=1
 configure "$host" "$build/host.log" && host_ok=1
-if ((mcu_ok)) && build_targets "$mcu" "$build/m4.log" drive_demo libm_check map_bench fw_sizes; then
-  pass "build: Cortex-M4F image (drive_demo.elf, libm_check.elf, map_bench.elf, sizes object)"
+if ((mcu_ok)) && build_targets "$mcu" "$build/m4.log" drive_demo libm_check map_bench online_bench fw_sizes; then
+  pass "build: Cortex-M4F image (drive_demo.elf, libm_check.elf, map_bench.elf, online_bench.elf, sizes object)"
 else
   fail "build: Cortex-M4F (log: $build/m4.log)"
 fi
-if ((host_ok)) && build_targets "$host" "$build/host.log" drive_demo_host libm_check_host; then
+if ((host_ok)) && build_targets "$host" "$build/host.log" drive_demo_host libm_check_host online_bench_host; then
   pass "build: host demo with the same flags"
 else
   fail "build: host (log: $build/host.log)"
@@ -172,6 +176,27 @@ sys.exit(0 if open('examples/firmware/cortex-m4/axis_model.hpp', encoding='utf-8
   fi
 else
   echo "skip axis_model.hpp up-to-date check (servo_cli not importable with $py)"
+fi
+
+# --- 8. the recursive identifier: its cost, and MCU vs host ------------------------------------
+if [[ -f "$mcu/online_bench.elf" && -x "$host/online_bench_host" ]]; then
+  status=0
+  timeout "$qemu_timeout" qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -icount shift=0 \
+    -semihosting-config enable=on,target=native -kernel "$mcu/online_bench.elf" >"$build/online_mcu.txt" 2>&1 </dev/null || status=$?
+  grep -E '^(#|bench\.|stack\.|result)' "$build/online_mcu.txt" | sed 's/^/   /'
+  if [[ $status -eq 0 ]] && grep -q '^result = PASS' "$build/online_mcu.txt"; then
+    pass "online bench: OnlineIdentifier<float>::step under qemu -icount, estimates recovered (informative cost)"
+  else
+    fail "online bench: online_bench.elf (exit $status)"
+  fi
+  if "$host/online_bench_host" >"$build/online_host.txt" 2>&1 &&
+    "$py" "$here/compare.py" online "$build/online_mcu.txt" "$build/online_host.txt" | tee "$build/compare-online.txt" | sed 's/^/   /'; [[ ${PIPESTATUS[0]} -eq 0 ]]; then
+    pass "online compare: MCU and host estimates bit-identical ($(tail -n 1 "$build/compare-online.txt" | sed 's/online comparison: //'))"
+  else
+    fail "online compare: MCU and host disagree (see $build/compare-online.txt)"
+  fi
+else
+  fail "online bench: online_bench.elf or online_bench_host not built"
 fi
 
 echo "firmware: $passed passed, $failed failed"

@@ -32,10 +32,21 @@ FW_SIZE float fw_map_n8(const PositionForceMap<float, 8>& m, float x) noexcept {
 FW_SIZE float fw_axis_model_position_force(const axis_model::PositionForce& f, float x) noexcept { return f(x); }
 FW_SIZE float fw_axis_model_friction(float v) noexcept { return axis_model::friction(v); }
 
+// --- the recursive identifier (issue 24): nominal clock, and an interval of its own length ----
+FW_SIZE bool fw_online_identifier_step(OnlineIdentifier<float>& o, float x, float u) noexcept { return o.step(x, u); }
+FW_SIZE bool fw_online_identifier_step_dt(OnlineIdentifier<float>& o, float x, float u, float dt) noexcept {
+  return o.step(x, u, dt);
+}
+/// Its state: an object of sizeof(OnlineIdentifier<float>) bytes, so nm -S shows the size.
+extern "C" __attribute__((used)) const unsigned char fw_state_online_identifier[sizeof(OnlineIdentifier<float>)] = {};
+
 // --- start-up (once, in double: soft-float on the M4F) ---------------------------------------
 FW_SIZE Status fw_uio_set_params(Uio<float>& o, const Uio<float>::Params& p) noexcept { return o.set_params(p); }
 FW_SIZE Status fw_map_n3_set_params(PositionForceMap<float, 3>& m, const PositionForceMap<float, 3>::Params& p) noexcept {
   return m.set_params(p);
+}
+FW_SIZE Status fw_online_identifier_set_params(OnlineIdentifier<float>& o, const OnlineIdentifier<float>::Params& p) noexcept {
+  return o.set_params(p);
 }
 FW_SIZE Status fw_eso_set_params(Eso<float>& o, const Eso<float>::Params& p) noexcept { return o.set_params(p); }
 

@@ -53,18 +53,23 @@ rows = [
     ("drive, per sample", "fw_map_n8", "`PositionForceMap<float, 8>` (8 harmonics)"),
     ("drive, per sample", "fw_axis_model_position_force", "`axis_model::PositionForce` (generated: N = 1 + N = 3)"),
     ("drive, per sample", "fw_axis_model_friction", "`axis_model::friction` (generated, Coulomb + offset)"),
+    ("drive, per sample", "fw_online_identifier_step", "`OnlineIdentifier<float>::step(x, u)` (recursive identification, nominal clock)"),
+    ("drive, per sample", "fw_online_identifier_step_dt", "`OnlineIdentifier<float>::step(x, u, dt)` (per interval: discretises in double)"),
     ("start-up, once", "fw_uio_set_params", "`Uio<float>::set_params` (validate, coefficients in double)"),
     ("start-up, once", "fw_map_n3_set_params", "`PositionForceMap<float, 3>::set_params` (validate, cos/sin of the phases)"),
+    ("start-up, once", "fw_online_identifier_set_params", "`OnlineIdentifier<float>::set_params` (validate, 6 chains' coefficients in double)"),
     ("start-up, once", "fw_eso_set_params", "`Eso<float>::set_params` (validate, exact discretisation in double)"),
     ("simulation only", "fw_plant_step", "`Plant<float>::step` (10 RK4 substeps, friction/ripple/load)"),
     ("simulation only", "fw_reference", "`SineReference<float>` (sin, cos)"),
     ("simulation only", "fw_closed_loop_step", "`ClosedLoop<float>::step` (all of the above)"),
 ]
-sizes = {}
+sizes, objects = {}, {}
 for line in open(os.path.join(os.environ["TMP"], "nm")).read().splitlines():
     parts = line.split(None, 3)
     if len(parts) == 4 and parts[2] in "Tt":
         sizes[parts[3]] = int(parts[1], 16)
+    elif len(parts) == 4 and parts[2] in "Rr":
+        objects[parts[3]] = int(parts[1], 16)
 image_sizes = {}
 for line in open(os.path.join(os.environ["TMP"], "image_nm")).read().splitlines():
     parts = line.split(None, 3)
@@ -127,6 +132,10 @@ for part, sym, what in rows:
         shown = ", ".join(f"`{c}`" for c in callees) + f" ({closure_size(callees)} B with their callees)"
     print(f"| {part} | {what} | {size if size is not None else '?'} | {insns.get(sym, '?')} | "
           f"{(str(st[0]) + ('' if st[1] == 'static' else ' (' + st[1] + ')')) if st else '?'} | {shown} |")
+if "fw_state_online_identifier" in objects:
+    print()
+    print(f"State: `sizeof(OnlineIdentifier<float>)` = {objects['fw_state_online_identifier']} B (its parameters, "
+          f"six filter chains with their coefficients, the delay line, theta, U, D; RAM, not flash).")
 text, data, bss = os.environ["IMAGE_SIZE"].split()
 print()
 print(f"Whole demo image (`drive_demo.elf`: ClosedLoop, the ISR chain, start-up, semihosting, "
