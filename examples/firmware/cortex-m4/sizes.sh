@@ -157,8 +157,10 @@ built with \`examples/firmware/cortex-m4/arm-none-eabi.cmake\`; sizes from
 \`arm-none-eabi-nm --size-sort -S -C\` on the object, stack from \`-fstack-usage\` (the frame of the
 function: \`static\` means exact, no dynamic allocation). Callees left out of line (libm, libgcc)
 are listed with the size they and their own callees take in the linked demo image; their stack
-comes on top of the frame. The estimator and controller steps are straight-line float code: no
-calls, no stack, no double. Core headers: $revision.
+comes on top of the frame. The UIO, ESO, NDO, SMO and controller steps are straight-line float
+code: no calls, no stack, no double. \`OnlineIdentifier<float>::step(x, u)\` (issue 24) calls
+nothing but keeps its temporaries on the stack; its \`step(x, u, dt)\` discretises the filter
+chains over each interval in double (libgcc soft-float and \`exp\`). Core headers: $revision.
 
 $table"
 echo "$section"
