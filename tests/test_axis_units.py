@@ -13,7 +13,7 @@ import pytest
 from servo_cli.cli.app import main
 from servo_cli.common.model_file import read_model
 from servo_cli.common.units import ROTARY
-from servo_cli.identify import min_speed as min_speed_mod
+from servo_cli.replay import min_speed as min_speed_mod
 from servo_cli.identify.identify import IdentifyOptions, identify
 from servo_cli.log import LogReader, LogWriter, topics
 

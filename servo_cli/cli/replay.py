@@ -16,7 +16,7 @@ from servo_cli.common.parallel import ParallelOptions
 from servo_cli.common.progress import Progress
 from servo_cli.replay.pipeline import ESTIMATORS, UIO_FORMS, ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.output import output_kind
-from servo_cli.replay.online import DEFAULT_FORGETTING, OnlineIdentification
+from servo_cli.replay.online import DEFAULT_FORGETTING, FRICTIONS, OnlineIdentification
 from servo_cli.replay.fleet import write_summary
 from servo_cli.cli.options import (check_summary, fail_if_any_failed, parallel_options, parse_estimators, units_option,
                                    window_options)
@@ -105,24 +105,34 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @units_option()
 @click.option("--online-identify", is_flag=True,
               help="Also identify b, a, Coulomb friction and offset recursively (OnlineIdentifier, "
-                   "docs/identify.md) over the replayed samples and print the final estimates (one log).")
+                   "docs/identify.md) over the replayed samples and print the final estimates (one log); with -o the "
+                   "traces too (/online_identification, or online_* columns). k: --k, else identify's choice "
+                   "from the log; min_speed: --min-speed, else identify's derivation from the log.")
 @click.option("--forgetting", type=float, default=None, metavar="LAMBDA",
               help="--online-identify: the forgetting factor in (0, 1] (default 0.9999).")
+@click.option("--online-friction", type=click.Choice(FRICTIONS), default=None,
+              help="--online-identify: coulomb (with offset; default) or asymmetric (per-direction levels).")
+@click.option("--min-speed", type=float, default=None,
+              help="--online-identify: rows only above this speed [m/s or rad/s] (default: derived from the log "
+                   "as identify's --min-speed auto).")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (several logs: a list of them).")
 @parallel_options("Several logs: ")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def replay_command(logs, estimator, output, summary, force, position, voltage, truth, position_scale, voltage_gain,
                    model_path, compensate_model, a, b, k, p, L, sigma, smo_k, uio_form, smooth, t_min, pair_tolerance, max_position, max_voltage, start, end,
-                   units, online_identify, forgetting, as_json, workers, scheduler, backend, quiet):
+                   units, online_identify, forgetting, online_friction, min_speed, as_json, workers, scheduler, backend, quiet):
     """Replay recorded logs' position and voltage through the estimators."""
     estimators = parse_estimators(estimator, ESTIMATORS)
     TimeWindow.of(start, end)  # checked before any log is read
     if compensate_model and model_path is None:
         raise ServoCliError("--compensate-model needs --model FILE (the model whose force is subtracted)")
-    if forgetting is not None and not online_identify:
-        raise ServoCliError("--forgetting needs --online-identify")
-    online = OnlineIdentification(DEFAULT_FORGETTING if forgetting is None else forgetting) if online_identify else None
+    for name, value in (("--forgetting", forgetting), ("--online-friction", online_friction),
+                        ("--min-speed", min_speed)):
+        if value is not None and not online_identify:
+            raise ServoCliError(f"{name} needs --online-identify")
+    online = OnlineIdentification(DEFAULT_FORGETTING if forgetting is None else forgetting,
+                                  online_friction or "coulomb", k=k, min_speed=min_speed) if online_identify else None
     paths = expand_logs(logs)
     if online is not None and (len(paths) > 1 or summary is not None):
         raise ServoCliError("--online-identify takes one log (no --summary)")
@@ -147,7 +157,7 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         check_output(output, force=force, inputs=(log,))
     bar = Progress(1000, "replay", enabled=not quiet and not as_json)
     try:
-        result = replay(log, options, output=output, sink=online, on_progress=lambda f: bar.update(int(f * 1000)))
+        result = replay(log, options, output=output, online=online, on_progress=lambda f: bar.update(int(f * 1000)))
     finally:
         bar.close()
     if result.assumed:
@@ -156,15 +166,14 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         click.echo(f"warning: {escape(result.non_finite_message())}", err=True)
     for text in (result.k_choice or {}).get("warnings", ()):
         click.echo(f"warning: {display(log)}: {escape(text)}", err=True)
+    for text in (result.online_identification or {}).get("k_warnings", ()):
+        click.echo(f"warning: {display(log)}: online identification: {escape(text)}", err=True)
     if as_json:
-        out = result.as_dict()
-        if online is not None:
-            out["online_identification"] = online.as_dict()
-        click.echo(strict_json.dumps(out))
+        click.echo(strict_json.dumps(result.as_dict()))
         return
     _print_result(result, t_min)
-    if online is not None:
-        _print_online(online.as_dict())
+    if result.online_identification is not None:
+        _print_online(result.online_identification)
 
 
 def _print_online(o: dict) -> None:
@@ -172,8 +181,12 @@ def _print_online(o: dict) -> None:
     if not o["parameters"]:
         click.echo("online identification: no samples")
         return
-    click.echo(f"online identification (forgetting {o['forgetting']:g}, k {o['k']:.6g} s, {o['updates']} rows"
+    click.echo(f"online identification (friction {o['friction']}, forgetting {o['forgetting']:g}, k {o['k']:.6g} s, "
+               f"min_speed {o['min_speed']:.3g}, {o['updates']} rows"
                f"{', excited' if o['excited'] else ', NOT excited enough'}):")
+    where = {"option": "given", "log": "chosen from the log"}
+    click.echo(f"  k {where.get(o['k_source'], o['k_source'])}: {escape(o['k_reason'])}")
+    click.echo(f"  min_speed {where.get(o['min_speed_source'], o['min_speed_source'])}: {escape(o['min_speed_reason'])}")
     for name, value in o["parameters"].items():
         click.echo(f"  {name:<18} {value:>14.6g} +- {o['stderr'][name]:.3g}")
 

@@ -38,12 +38,12 @@ import numpy as np
 from servo_cli import _core
 from servo_cli.identify.models import FrictionModel
 from servo_cli.replay.choose_k import WARMUP_K
+from servo_cli.replay.min_speed import VELOCITY_K_SAMPLES
 from servo_cli.replay.timing import REGULAR_TOLERANCE, regular_or_intervals  # noqa: F401 (identify's users import it here)
 
-#: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt).
-LOOKAHEAD = 2
-#: The velocity estimate's filter constant, in sample times (LOOKAHEAD / 2 of them).
-VELOCITY_K_SAMPLES = LOOKAHEAD // 2
+#: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt: the
+#: filter constant VELOCITY_K_SAMPLES of servo_cli.replay.min_speed, in sample times).
+LOOKAHEAD = 2 * VELOCITY_K_SAMPLES
 #: A segment's first WARMUP_K * k seconds are not used (filters settling): the constant of
 #: :mod:`servo_cli.replay.choose_k` (which weighs the same filters).
 #: A filtered sample is used when at most this share of its weight comes from low-speed input.

@@ -32,7 +32,7 @@ from servo_cli.identify import diagnosis as diagnosis_mod
 from servo_cli.identify import ripple as ripple_mod
 from servo_cli.identify import position_force as pf_mod
 from servo_cli.identify import uncertainty
-from servo_cli.identify import min_speed as min_speed_mod
+from servo_cli.replay import min_speed as min_speed_mod
 from servo_cli.identify.golden import golden_minimum
 from servo_cli.common.position_force import MAX_TERMS
 from servo_cli.replay.choose_k import HEAD_SAMPLES, KChoice, choose_k
@@ -67,7 +67,7 @@ class IdentifyOptions:
     friction: str = "coulomb"
     ripple: bool = False
     k: float | None = None  # filter constant [s]; default DEFAULT_K_SAMPLES dt
-    min_speed: float | None = None  # [m/s or rad/s]; None: derived from the log (servo_cli.identify.min_speed)
+    min_speed: float | None = None  # [m/s or rad/s]; None: derived from the log (servo_cli.replay.min_speed)
     max_low_weight: float = MAX_LOW_WEIGHT  # share of a filtered sample's weight from |v| < min_speed
     block_seconds: float | None = None  # default 50 k
     position: str | None = None

@@ -1,6 +1,7 @@
 """The topics and message schemas of a ``servo-cli simulate`` log (see docs/design.md, "Log").
 
-Every field is ``float64`` (SI units) except ``DriveSample.encoder_counts`` (``int64``).
+Every field is ``float64`` (SI units) except ``DriveSample.encoder_counts`` (``int64``) and
+``OnlineIdentification.excited`` (``bool``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ __all__ = [
     "LOOP_INJECTION",
     "LOOP_INJECTION_TOPIC",
     "METADATA_NAME",
+    "ONLINE_IDENTIFICATION_TOPIC",
     "PLANT_STATE",
     "REFERENCE",
     "REFERENCE_POSITION",
@@ -27,6 +29,7 @@ __all__ = [
     "TRUTH_FORCE_TOPIC",
     "TRUTH_STATE_TOPIC",
     "estimate_topic",
+    "online_identification_schema",
     "split_topic_field",
 ]
 
@@ -70,12 +73,24 @@ CONTROL_TERMS = MessageSchema(
     ),
 )
 
+def online_identification_schema(fields: tuple[str, ...]) -> MessageSchema:
+    """``/online_identification`` (``replay --online-identify -o OUT.mcap``): the recursive
+    identifier's estimates at each sample, with identify's names (``b``, ``a``,
+    ``friction_coulomb``, ``offset``; or ``friction_coulomb_positive``/``_negative``), their
+    standard errors ``<name>_stderr`` (float64) and ``excited`` (bool)."""
+    asymmetric = "friction_coulomb_positive" in fields
+    name = "servo_uio/msg/OnlineIdentificationAsymmetric" if asymmetric else "servo_uio/msg/OnlineIdentification"
+    return MessageSchema(name, [(f, "bool" if f == "excited" else "float64") for f in fields])
+
+
 DRIVE_TOPIC = "/drive"
 TRUTH_STATE_TOPIC = "/truth/state"
 TRUTH_FORCE_TOPIC = "/truth/force"
 REFERENCE_TOPIC = "/reference"
 LOOP_INJECTION_TOPIC = "/loop_injection"
 CONTROL_TOPIC = "/control"
+#: A replay's output with --online-identify: the identifier's traces (online_identification_schema).
+ONLINE_IDENTIFICATION_TOPIC = "/online_identification"
 #: Estimator names, in log order.
 ESTIMATORS = ("uio", "eso", "ndo", "smo")
 #: Estimator name -> topic.

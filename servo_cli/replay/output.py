@@ -6,13 +6,16 @@
   (``servo_uio/msg/ForceEstimate``), log_time = the input sample's log_time, and a
   ``servo_uio`` metadata record (source, parameters, topics) so the output replays too;
   with a truth, ``/replay/truth`` (the true F at each sample, for ``servo-cli plot``); with
-  ``--smooth``, the zero-lag estimates on ``/estimate/<name>_smooth``.
+  ``--smooth``, the zero-lag estimates on ``/estimate/<name>_smooth``; with ``--online-identify``,
+  ``/online_identification`` (the identifier's estimates, standard errors and ``excited`` at each
+  sample: :func:`servo_cli.log.topics.online_identification_schema`).
 - ``.csv``: columns ``time`` (s since the first sample), ``log_time_ns``, then one column per
   estimator (``uio``, ``eso``, ``ndo``, ``smo``) holding its estimate of F (with ``--smooth``
-  also ``<name>_smooth``, the zero-lag estimate); numbers printed
+  also ``<name>_smooth``, the zero-lag estimate; with ``--online-identify`` the identifier's fields
+  as ``online_<field>``, ``online_excited`` 0 or 1); numbers printed
   with 17 significant digits (round-trip exact), written to a temporary file and renamed.
-- ``.parquet``: the same columns, plus the true F and each estimator's error when the log has
-  it, in row groups as the blocks stream (:mod:`.parquet_output`).
+- ``.parquet``: the same columns (``online_excited`` a bool), plus the true F and each
+  estimator's error when the log has it, in row groups as the blocks stream (:mod:`.parquet_output`).
 
 Any of them may be a URL (``s3://bucket/est/run.parquet``): written locally, uploaded when
 complete (:class:`servo_cli.common.storage.Staging`).
@@ -39,6 +42,8 @@ INPUT_TOPIC = "/replay/input"
 #: The true F of the replayed log, when it had one (``servo_uio/msg/ForceEstimate``).
 TRUTH_TOPIC = "/replay/truth"
 OUTPUT_KINDS = (".mcap", ".csv", ".parquet")
+#: The key of the online identifier's traces in a block (servo_cli.replay.online.BLOCK_KEY).
+ONLINE_KEY = "online_identification"
 
 
 def estimate_topic(name: str) -> str:
@@ -59,11 +64,14 @@ def output_kind(path: str) -> str:
 class McapEstimates:
     """Streams replay blocks into an MCAP log."""
 
-    def __init__(self, path: str, estimators: Sequence[str], metadata: dict[str, str], truth: bool = False) -> None:
+    def __init__(self, path: str, estimators: Sequence[str], metadata: dict[str, str], truth: bool = False,
+                 online: Sequence[str] | None = None) -> None:
         self._writer = LogWriter(path)
         self._input = self._writer.add_channel(INPUT_TOPIC, ESTIMATOR_INPUT)
         self._est = {name: self._writer.add_channel(estimate_topic(name), topics.FORCE_ESTIMATE) for name in estimators}
         self._truth = self._writer.add_channel(TRUTH_TOPIC, topics.FORCE_ESTIMATE) if truth else None
+        self._online = None if online is None else self._writer.add_channel(
+            topics.ONLINE_IDENTIFICATION_TOPIC, topics.online_identification_schema(tuple(online)))
         self._writer.add_metadata(topics.METADATA_NAME, metadata)
 
     def __call__(self, block: dict) -> None:
@@ -72,6 +80,8 @@ class McapEstimates:
             data[cid] = {"force": block[name]}
         if self._truth is not None:
             data[self._truth] = {"force": block["truth"]}
+        if self._online is not None:
+            data[self._online] = block[ONLINE_KEY]
         self._writer.write(block["log_time"], data)
 
     def close(self) -> None:
@@ -84,13 +94,16 @@ class McapEstimates:
 class CsvEstimates:
     """Streams replay blocks into a CSV file (atomically)."""
 
-    def __init__(self, path: str, estimators: Sequence[str]) -> None:
+    def __init__(self, path: str, estimators: Sequence[str], online: Sequence[str] | None = None) -> None:
         self.path = path
         self.estimators = tuple(estimators)
+        self.online = tuple(online or ())
         self._out = TempOutput(path, "w", newline="\n", encoding="ascii")
         self._fh = self._out.file
-        self._fmt = ",".join(["%.17g", "%d"] + ["%.17g"] * len(self.estimators))
-        self._write(lambda: self._fh.write(",".join(("time", "log_time_ns") + self.estimators) + "\n"))
+        self._fmt = ",".join(["%.17g", "%d"] + ["%.17g"] * len(self.estimators)
+                             + ["%d" if f == "excited" else "%.17g" for f in self.online])
+        head = ("time", "log_time_ns") + self.estimators + tuple(f"online_{f}" for f in self.online)
+        self._write(lambda: self._fh.write(",".join(head) + "\n"))
 
     def _write(self, write) -> None:
         try:
@@ -100,11 +113,15 @@ class CsvEstimates:
 
     def __call__(self, block: dict) -> None:
         n = len(block["time"])
-        table = np.empty((n, 2 + len(self.estimators)), dtype=object)
+        m = len(self.estimators)
+        table = np.empty((n, 2 + m + len(self.online)), dtype=object)
         table[:, 0] = block["time"]
         table[:, 1] = block["log_time"]
         for i, name in enumerate(self.estimators):
             table[:, 2 + i] = block[name]
+        for i, name in enumerate(self.online):
+            col = block[ONLINE_KEY][name]
+            table[:, 2 + m + i] = col.astype(np.int64) if name == "excited" else col
         self._write(lambda: np.savetxt(self._fh, table, fmt=self._fmt))
 
     def close(self) -> None:
@@ -139,20 +156,23 @@ class _Staged:
             self._staging.discard()
 
 
-def open_output(path: str, estimators: Sequence[str], metadata: dict[str, str], truth: bool = False):
+def open_output(path: str, estimators: Sequence[str], metadata: dict[str, str], truth: bool = False,
+                online: Sequence[str] | None = None):
     """The writer for ``path`` by its extension (``.mcap``, ``.csv`` or ``.parquet``); a URL
     is written to a local file and uploaded when the writer closes. ``truth``: the blocks carry
-    the true F (written to the MCAP output's ``/replay/truth``)."""
+    the true F (written to the MCAP output's ``/replay/truth``); ``online``: the fields of the
+    online identifier's traces the blocks carry under ONLINE_KEY (``/online_identification``,
+    or ``online_<field>`` columns)."""
     kind = output_kind(path)
     staging = Staging(path)
     local = staging.local
     try:
         if kind == ".csv":
-            writer = CsvEstimates(local, estimators)
+            writer = CsvEstimates(local, estimators, online)
         elif kind == ".parquet":
-            writer = ParquetEstimates(local, estimators, metadata)
+            writer = ParquetEstimates(local, estimators, metadata, online)
         else:
-            writer = McapEstimates(local, estimators, metadata, truth)
+            writer = McapEstimates(local, estimators, metadata, truth, online)
     except BaseException:
         staging.discard()
         raise

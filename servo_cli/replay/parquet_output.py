@@ -2,7 +2,8 @@
 
 Columns: ``time`` (s since the first sample, float64), ``log_time_ns`` (int64, the sample's
 log time), one float64 column per estimator (``uio``, ``eso``, ``ndo``, ``smo``: its estimate
-of F) and, when the log has the true F, ``truth`` and ``<estimator>_error`` = F - F_hat (the
+of F), with ``--online-identify`` the online identifier's ``online_<field>`` (float64,
+``online_excited`` bool) and, when the log has the true F, ``truth`` and ``<estimator>_error`` = F - F_hat (the
 error whose rms and max the replay summary reports). The replay's ``servo_uio`` metadata
 (source, parameters, topics, ``axis_units``) is stored as JSON under the schema's ``servo_uio``
 key, and each column's unit in its field metadata (key ``unit``: ``s``, ``ns``, and ``N`` or
@@ -34,11 +35,13 @@ UNIT_KEY = b"unit"
 class ParquetEstimates:
     """Streams replay blocks into a Parquet file (atomically)."""
 
-    def __init__(self, path: str, estimators: Sequence[str], metadata: dict[str, str]) -> None:
+    def __init__(self, path: str, estimators: Sequence[str], metadata: dict[str, str],
+                 online: Sequence[str] | None = None) -> None:
         import pyarrow  # noqa: F401  (a dependency; imported here so that other outputs do not pay for it)
 
         self.path = path
         self.estimators = tuple(estimators)
+        self.online = tuple(online or ())  # the online identifier's fields: online_<field> columns
         self._metadata = {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()}
         self.units = units_of_metadata(metadata)
         self._out = TempOutput(path)
@@ -57,6 +60,7 @@ class ParquetEstimates:
         if truth:
             fields += [pa.field("truth", pa.float64(), metadata=force)]
             fields += [pa.field(f"{n}_error", pa.float64(), metadata=force) for n in self.estimators]
+        fields += [pa.field(f"online_{f}", pa.bool_() if f == "excited" else pa.float64()) for f in self.online]
         return pa.schema(fields, metadata=self._metadata)
 
     def __call__(self, block: dict) -> None:
@@ -69,6 +73,8 @@ class ParquetEstimates:
             cols["truth"] = truth
             for name in self.estimators:
                 cols[f"{name}_error"] = truth - cols[name]
+        for f in self.online:
+            cols[f"online_{f}"] = np.asarray(block["online_identification"][f])
         if self._writer is None:
             import pyarrow.parquet as pq
 

@@ -53,6 +53,7 @@ from servo_cli.log.position_noise import stated_resolution
 from servo_cli.replay.chain import (ESTIMATORS, EstimatorChain, apply_defaults, check_required, make_estimators,
                                     needs_k, sigma_from_estimate)
 from servo_cli.replay.choose_k import HEAD_SAMPLES, choose_k, head_segments
+from servo_cli.replay.online import OnlineIdentification
 from servo_cli.replay.output import open_output, replay_metadata
 from servo_cli.replay.smooth import METHOD as SMOOTH_METHOD, SmoothSpill, check_smoothable, flags_of, smoothing_filters
 from servo_cli.replay.signals import (SignalRef, meta_float, paths_by_topic, resolve_parameters, resolve_scales,
@@ -170,6 +171,9 @@ class ReplayResult:
     k_choice: dict | None = None
     #: --smooth: {"estimators": {name: {"column", "tau", "order"}}, "method"}; None without it.
     smooth: dict | None = None
+    #: --online-identify: the final estimates and how k and min_speed were chosen
+    #: (:meth:`.online.OnlineIdentification.as_dict`); None without it.
+    online_identification: dict | None = None
 
     def non_finite_message(self) -> str | None:
         """One line naming the estimators whose estimates are not finite, else None."""
@@ -206,6 +210,8 @@ class ReplayResult:
         }
         if self.smooth is not None:
             out["smooth"] = self.smooth
+        if self.online_identification is not None:
+            out["online_identification"] = self.online_identification
         if self.compensated_model:
             out["model_file"] = self.model_file
             out["model_force"] = self.model_force
@@ -273,6 +279,30 @@ def _k_choice(reader: LogReader, options: ReplayOptions, res: dict, position: Si
             return None
         why = "--k" if res["k_source"] == "option" else "the log's metadata"
         return {"k": params["k"], "source": res["k_source"], "reason": f"k = {params['k'] * 1e3:.4g} ms ({why})"}
+    segments, resolution, duration = read_head(reader, options, res, position, voltage, dt, tol_ns)
+    choice = choose_k(segments, dt, duration, None, resolution, res["units"].position, subject=K_SUBJECT)
+    params["k"] = choice.k
+    res["assumed"].update(apply_defaults(params, options.estimators))
+    out = choice.as_dict()
+    out["noise_share"] = out.pop("predicted_bias_b")
+    out["noise_share_bound"] = out.pop("bias_bound")
+    out["warnings"] = []
+    if choice.warnings and choice.noise is not None:  # identify's wording is about b: replay's own
+        share = "all" if choice.bias == math.inf else f"{100 * choice.bias:.2g} %"
+        out["warnings"].append(f"the position noise ({choice.noise.describe(res['units'].position)}) is {share} of "
+                               f"the variance of the UIO's b x'' term at the chosen k = {choice.k * 1e3:.4g} ms (bound "
+                               f"{100 * out['noise_share_bound']:g} %; the log's length allows no larger k); give --k")
+    return out
+
+
+def read_head(reader: LogReader, options: ReplayOptions, res: dict, position: SignalRef, voltage: SignalRef,
+              dt: float, tol_ns: int) -> tuple[list, float | None, float]:
+    """The log's first HEAD_SAMPLES paired samples (within the window) as gap-free segments
+    (:func:`.choose_k.head_segments`), the stated encoder resolution in the replay's units, and the
+    duration replayed: what the choices of ``k`` and ``min_speed`` weigh (read once, kept in
+    ``res["head"]``)."""
+    if "head" in res:
+        return res["head"]
     ts, xs, us, n = [], [], [], 0
     blocks = _PairedBlocks(reader, position, voltage, None, tol_ns, options.window)
     for t, x, u, _ in blocks:
@@ -297,19 +327,8 @@ def _k_choice(reader: LogReader, options: ReplayOptions, res: dict, position: Si
     if options.window is not None:
         duration = max(min(duration, options.window.end if options.window.end is not None else math.inf)
                        - (options.window.start or 0.0), 0.0)
-    choice = choose_k(segments, dt, duration, None, resolution, res["units"].position, subject=K_SUBJECT)
-    params["k"] = choice.k
-    res["assumed"].update(apply_defaults(params, options.estimators))
-    out = choice.as_dict()
-    out["noise_share"] = out.pop("predicted_bias_b")
-    out["noise_share_bound"] = out.pop("bias_bound")
-    out["warnings"] = []
-    if choice.warnings and choice.noise is not None:  # identify's wording is about b: replay's own
-        share = "all" if choice.bias == math.inf else f"{100 * choice.bias:.2g} %"
-        out["warnings"].append(f"the position noise ({choice.noise.describe(res['units'].position)}) is {share} of "
-                               f"the variance of the UIO's b x'' term at the chosen k = {choice.k * 1e3:.4g} ms (bound "
-                               f"{100 * out['noise_share_bound']:g} %; the log's length allows no larger k); give --k")
-    return out
+    res["head"] = (segments, resolution, duration)
+    return res["head"]
 
 
 # ------------------------------------------------------------------------------------------
@@ -545,6 +564,7 @@ def replay(
     sink: Callable[[dict], None] | None = None,
     keep: bool = False,
     on_progress: Callable[[float], None] | None = None,
+    online: OnlineIdentification | None = None,
 ) -> ReplayResult:
     """Replays a log through the chosen estimators.
 
@@ -563,21 +583,26 @@ def replay(
         Keep the whole estimates in ``result.signals`` (for small logs and tests).
     on_progress : callable, optional
         Called with the fraction of the log's time span done.
+    online : OnlineIdentification, optional
+        ``--online-identify``: its k and min_speed chosen from the log's head, then fed every
+        block before the writers (its traces go to the output: :mod:`.online`, :mod:`.output`);
+        the final estimates in ``result.online_identification``.
     """
     options = options or ReplayOptions()
     _check_options(options)
     path = os.fspath(path)
     paths: dict[str, list[str]] = {}  # filled once the topics are resolved; read by the factory
     with LogReader(path, decoder_factories=[field_path_factory(paths)]) as reader:
-        setup = _setup(reader, options, paths)
+        setup = _setup(reader, options, paths, online)
         filters = smoothing_filters(options.estimators, setup.params, options.uio_form) if options.smooth else {}
         columns = tuple(options.estimators) + tuple(f"{n}_smooth" for n in filters)
         writer = None if output is None else open_output(os.fspath(output), columns,
                                                          replay_metadata(path, setup.summary()),
-                                                         truth=setup.truth is not None)
+                                                         truth=setup.truth is not None,
+                                                         online=None if online is None else online.fields)
         run = _Run(with_position_limit(options, setup.units), setup.chain, setup.probe.dt, setup.scale, setup.gain,
                    setup.truth is not None, per_interval=setup.per_interval_only)
-        sinks = [f for f in (writer, sink) if f is not None]
+        sinks = [f for f in (online, writer, sink) if f is not None]  # the traces first: the writers take them
         if filters:
             smoothed = _stream_smoothed(reader, setup.blocks, run, sinks, writer, keep, on_progress, filters,
                                         options.t_min)
@@ -587,6 +612,8 @@ def replay(
         damage = getattr(reader, "damage", None)
     result = _result(path, output, options, setup, run, dropped, keep)
     result.damage = damage
+    if online is not None:
+        result.online_identification = online.as_dict()
     if filters:
         stats, metrics = smoothed
         if result.estimate_stats is not None and stats.result() is not None:
@@ -673,8 +700,9 @@ class _Setup:
                 **({"window": self.options.window.as_dict()} if self.options.window is not None else {})}
 
 
-def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
-    """Signals, parameters (with defaults), the sample time and its limits, the chain."""
+def _setup(reader: LogReader, options: ReplayOptions, paths: dict, online: OnlineIdentification | None = None) -> _Setup:
+    """Signals, parameters (with defaults), the sample time and its limits, the chain; with
+    ``online``, its k and min_speed chosen from the log's head."""
     derive_sigma = "smo" in options.estimators and options.parameters.sigma is None
     position, voltage, truth, res = resolve(reader, options, sigma_derivable=derive_sigma, k_choosable=True)
     if options.compensate_model:  # the estimates are a residual, not F: nothing to score against the true F
@@ -698,6 +726,10 @@ def _setup(reader: LogReader, options: ReplayOptions, paths: dict) -> _Setup:
                     else None)
     chain = EstimatorChain(make_estimators(options.estimators, params, dt, options.uio_form), probe.dt, compensation)
     blocks = _PairedBlocks(reader, position, voltage, truth, int(round(tol * 1e9)), options.window)
+    if online is not None:  # k and min_speed by identify's rules, from the same head
+        segments, resolution, duration = read_head(reader, options, res, position, voltage, probe.dt,
+                                                   int(round(tol * 1e9)))
+        online.choose(segments, probe.dt, duration, resolution, res["units"], reader.path)
     return _Setup(position, voltage, truth, res["scale"], res["gain"], params, assumed, probe, per_interval_only,
                   chain, blocks, options, res["units"], k_choice)
 
@@ -772,7 +804,7 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         metrics=None if run.metrics is None else run.metrics.result(),
         truth=None if setup.truth is None else str(setup.truth),
         estimate_stats=run.stats.result(),
-        signals={k: np.concatenate([b[k] for b in run.kept]) for k in run.kept[0]} if keep else None,
+        signals=_kept_signals(run.kept) if keep else None,
         timing=_timing(setup, run),
         assumed=dict(setup.assumed),
         window=_window(options, run),
@@ -783,6 +815,18 @@ def _result(path, output, options, setup: _Setup, run: "_Run", dropped: int, kee
         model_file=options.model_file if options.compensate_model else None,
         model_force=setup.chain.model_force.describe() if setup.chain.model_force is not None else None,
     )
+
+
+def _kept_signals(kept: list[dict]) -> dict[str, np.ndarray]:
+    """The kept blocks as whole signals; the online traces as ``online_<field>``."""
+    out = {}
+    for key, value in kept[0].items():
+        if isinstance(value, dict):
+            for sub in value:
+                out[f"online_{sub}"] = np.concatenate([b[key][sub] for b in kept])
+        else:
+            out[key] = np.concatenate([b[key] for b in kept])
+    return out
 
 
 @dataclass

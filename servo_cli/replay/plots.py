@@ -4,7 +4,9 @@ Kinds, tried in order (:data:`KINDS`; the first whose ``matches`` says yes draws
 
 - ``replay``: a replay's MCAP output (``servo_uio`` metadata ``source = replay``): each
   estimate of F over time, with the true F and the error F - F_hat when the output has them
-  (``/replay/truth``), and the position and voltage fed;
+  (``/replay/truth``), and the position and voltage fed; with ``/online_identification``
+  (``replay --online-identify``) one panel per identified parameter, its estimate with a band of
+  +-1.96 standard errors, and a panel of the ``excited`` flag;
 - ``fig1``: a full simulation log (``servo-cli simulate --log-topics all``): the paper's Fig. 1,
   as before (:func:`servo_cli.sim.fig1.plot_fig1`);
 - ``recorded``: anything else with a position and a voltage (a recorded or imported log, a
@@ -251,6 +253,10 @@ def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str,
         keep = _Decimated(_message_count(reader, INPUT_TOPIC))
         fields = {INPUT_TOPIC: ["position", "voltage"], **{topics.estimate_topic(n): ["force"] for n in names},
                   TRUTH_TOPIC: ["force"]}
+        online = _online_fields(reader)
+        if online:
+            wanted.append(topics.ONLINE_IDENTIFICATION_TOPIC)
+            fields[topics.ONLINE_IDENTIFICATION_TOPIC] = online
         t0 = last = None
         for block in reader.iter_blocks(wanted, {t: fields[t] for t in wanted}):
             cols = {"log_time": np.asarray(block[INPUT_TOPIC]["log_time"], np.int64),
@@ -258,6 +264,7 @@ def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str,
             cols.update({n: block[topics.estimate_topic(n)]["force"] for n in names})
             if TRUTH_TOPIC in wanted:
                 cols["truth"] = block[TRUTH_TOPIC]["force"]
+            cols.update({f"online_{f}": block[topics.ONLINE_IDENTIFICATION_TOPIC][f] for f in online})
             if not len(cols["log_time"]):
                 continue
             t0 = int(cols["log_time"][0]) if t0 is None else t0
@@ -276,11 +283,26 @@ def read_replay_output(path: str, window: TimeWindow | None = None) -> dict[str,
     return out
 
 
+def _online_fields(reader: LogReader) -> list[str]:
+    """The fields of the output's ``/online_identification`` (its schema's), none without it."""
+    if topics.ONLINE_IDENTIFICATION_TOPIC not in reader.topics:
+        return []
+    schema = reader.channel(topics.ONLINE_IDENTIFICATION_TOPIC).fixed_schema
+    return [] if schema is None else [name for name, _ in schema.fields]
+
+
+def _online_parameters(s: dict[str, np.ndarray]) -> list[str]:
+    """The identified parameters in the columns (``online_<name>`` with ``online_<name>_stderr``)."""
+    return [k[len("online_"):] for k in s if k.startswith("online_") and f"{k}_stderr" in s]
+
+
 def _replay_lines(s: dict[str, np.ndarray], names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """A replay output's columns ready to draw (servo_cli.common.line_breaks): the lines break
     at gaps in time, and the estimates and errors over the bad spans (a non-finite position or
     voltage fed: replay held the last estimate there, not an estimate of F)."""
-    t, cols = break_lines(s["time"], {k: s[k] for k in ("position", "voltage", "truth") if k in s})
+    plain = {k: s[k] for k in ("position", "voltage", "truth") if k in s}
+    plain.update({k: np.asarray(s[k], float) for k in s if k.startswith("online_")})
+    t, cols = break_lines(s["time"], plain)
     estimated = {name: s[name] for name in names}
     if "truth" in s:
         estimated.update({"error_" + name: s["truth"] - s[name] for name in names})
@@ -295,7 +317,11 @@ def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     plt = _pyplot()
     names = [n for n in ESTIMATORS if n in s]
     truth = "truth" in s
-    fig, axes = plt.subplots(3 if truth else 2, 1, figsize=(11, 9 if truth else 6.5), sharex=True)
+    online = _online_parameters(s)
+    rows = (3 if truth else 2) + (len(online) + 1 if online else 0)
+    fig, axes = plt.subplots(rows, 1, figsize=(11, (9 if truth else 6.5) + 2.0 * (rows - (3 if truth else 2))),
+                             sharex=True, squeeze=False)
+    axes = axes[:, 0]
     t, s = _replay_lines(s, names)
     if truth:
         axes[0].plot(t, s["truth"], "k", lw=1.2, label="F (true)")
@@ -308,6 +334,8 @@ def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     if truth:
         axes[1].set_title(f"errors F - F_hat [{u.force}]")
         axes[1].legend(loc="upper right", fontsize=8)
+    if online:
+        _draw_online(axes[-1 - len(online) - 1:-1], t, s, online, u)
     ax = axes[-1]
     ax.plot(t, s["position"], lw=0.8, label=f"position [{u.position}]")
     ax.set_title(f"inputs fed: position [{u.position}] (left), voltage (right)")
@@ -320,6 +348,37 @@ def _draw_replay(path: str, fh, options: PlotOptions) -> None:
     fig.tight_layout()
     fig.savefig(fh)
     plt.close(fig)
+
+
+def _excited_range(ax, est: np.ndarray, se: np.ndarray, excited: np.ndarray) -> bool:
+    """The y range of the band where the identifier is excited (the start's huge standard errors
+    would flatten the rest), with a 10 % margin; False (automatic) when never excited."""
+    with np.errstate(invalid="ignore"):
+        sel = (excited > 0.5) & np.isfinite(est) & np.isfinite(se)
+    if not sel.any():
+        return False
+    lo, hi = float(np.min(est[sel] - 1.96 * se[sel])), float(np.max(est[sel] + 1.96 * se[sel]))
+    pad = 0.1 * (hi - lo) or 0.1 * max(abs(hi), 1e-12)
+    ax.set_ylim(lo - pad, hi + pad)
+    return True
+
+
+def _draw_online(axes, t: np.ndarray, s: dict[str, np.ndarray], names: list[str], u: AxisUnits) -> None:
+    """The online identifier's traces: each parameter with +-1.96 standard errors, then ``excited``."""
+    unit = {"b": u.inertia, "a": u.damping}
+    for ax, name in zip(axes, names):
+        est, se = s[f"online_{name}"], s[f"online_{name}_stderr"]
+        ax.fill_between(t, est - 1.96 * se, est + 1.96 * se, color="tab:blue", alpha=0.25, lw=0,
+                        label="+-1.96 stderr")
+        ax.plot(t, est, lw=0.9, color="tab:blue", label=name)
+        ranged = _excited_range(ax, est, se, s["online_excited"])
+        ax.set_title(f"online {name} [{unit.get(name, u.force)}]" + (" (y range: where excited)" if ranged else ""))
+        ax.legend(loc="upper right", fontsize=8)
+    ax = axes[-1]
+    ax.step(t, s["online_excited"], where="post", lw=0.9, color="tab:green")
+    ax.set_ylim(-0.1, 1.1)
+    ax.set_yticks([0, 1])
+    ax.set_title("online identification: excited (every P_ii below 1e-3 p0)")
 
 
 KINDS: list[PlotKind] = [

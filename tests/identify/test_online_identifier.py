@@ -150,7 +150,8 @@ def test_cli_replay_online_identify(exact_log):
     assert abs(o["parameters"]["friction_coulomb"] / offline["friction_coulomb"] - 1) < 0.03
     code, out, _ = _invoke("replay", path, "--a", -12, "--b", 0.69, "--estimator", "uio", "--online-identify", "-q")
     assert code == 0
-    assert "online identification (forgetting 0.9999" in out and "friction_coulomb" in out
+    assert "online identification (friction coulomb, forgetting 0.9999" in out and "friction_coulomb" in out
+    assert "k chosen from the log: k = " in out and "min_speed chosen from the log: --min-speed auto: " in out
     for args, message in ((("--online-identify", "--forgetting", 2), "--forgetting 2: must be in (0, 1]"),
                           (("--forgetting", 0.9), "--forgetting needs --online-identify")):
         code, out, err = _invoke("replay", path, "--a", -12, "--b", 0.69, *args, "-q")

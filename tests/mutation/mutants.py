@@ -859,7 +859,7 @@ MUTANTS += [
       "out += h.amplitude * np.sin(h.n * theta - h.phase)", "PositionForceTerm.evaluate: phase with the wrong sign",
       pytest=PY_PF + ["tests/test_rotary_axis_pipeline.py", "tests/test_reference_closed_loop.py"]),
 ]
-P = "servo_cli/identify/min_speed.py"
+P = "servo_cli/replay/min_speed.py"
 MUTANTS += [
     m("ms-speed-fraction", P, "SPEED_FRACTION = 1e-3", "SPEED_FRACTION = 1.01e-3", "min speed: 0.101 % of v_99",
       pytest=PY_UNITS),

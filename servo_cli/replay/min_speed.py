@@ -1,8 +1,12 @@
 """identify's ``--min-speed auto``: the speed below which the friction model is left out, from the log.
 
+It lives in the replay stage, below identify, so that replay's online identification
+(:mod:`.online`, ``replay --online-identify``) derives its threshold by the same rule
+(docs/architecture.md).
+
 The friction models are invalid near zero velocity (stiction, presliding, the dwell of a
 reversal), and there ``sign(v)`` of the velocity estimate is decided by its noise. The default
-threshold is derived from the log's head (the samples :mod:`servo_cli.replay.choose_k` weighs), with no
+threshold is derived from the log's head (the samples :mod:`.choose_k` weighs), with no
 constant in m/s, so a rotary axis in rad/s (or a log in mm) gets the same selection as a
 linear one in m/s:
 
@@ -34,8 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from servo_cli import _core
-from servo_cli.identify.filters import VELOCITY_K_SAMPLES, regular_or_intervals
 from servo_cli.log.position_noise import PositionNoise, measure
+from servo_cli.replay.timing import regular_or_intervals
+
+#: The velocity estimate's filter constant ``k_v``, in sample times: ``s/(k_v s+1)^2 x`` (identify's
+#: filters, servo_cli.identify.filters, and the OnlineIdentifier's short chain use the same).
+VELOCITY_K_SAMPLES = 1
 
 #: The threshold is at least this share of the 99th percentile of the speed.
 SPEED_FRACTION = 1e-3
