@@ -64,10 +64,12 @@ def _print_text(s) -> None:
     click.echo(f"duration {s.duration:.6g} s, rate {rate}, {s.chunks} chunks")
     u = s.units
     click.echo(f"axis: {u.kind} (position [{u.position}], plant input and F [{u.force}], b [{u.inertia}])")
-    click.echo(f"{'topic':<20} {'schema':<34} {'encoding':<9} {'messages':>10}")
+    wt = max([20] + [len(escape(t.topic)) for t in s.topics])  # the columns widen for long names
+    ws = max([34] + [len(escape(t.schema)) for t in s.topics])
+    click.echo(f"{'topic':<{wt}} {'schema':<{ws}} {'encoding':<9} {'messages':>10}")
     for t in s.topics:
         count = "?" if t.messages is None else str(t.messages)
-        click.echo(f"{escape(t.topic):<20} {escape(t.schema):<34} {escape(t.encoding):<9} {count:>10}")
+        click.echo(f"{escape(t.topic):<{wt}} {escape(t.schema):<{ws}} {escape(t.encoding):<9} {count:>10}")
     if s.parameters:
         click.echo("parameters:")
         for key in sorted(s.parameters):

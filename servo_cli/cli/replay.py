@@ -188,7 +188,7 @@ def _print_online(o: dict) -> None:
     click.echo(f"  k {where.get(o['k_source'], o['k_source'])}: {escape(o['k_reason'])}")
     click.echo(f"  min_speed {where.get(o['min_speed_source'], o['min_speed_source'])}: {escape(o['min_speed_reason'])}")
     for name, value in o["parameters"].items():
-        click.echo(f"  {name:<18} {value:>14.6g} +- {o['stderr'][name]:.3g}")
+        click.echo(f"  {name:<26} {value:>14.6g} +- {o['stderr'][name]:.3g}")
 
 
 def _print_result(result, t_min: float) -> None:

@@ -246,3 +246,53 @@ def test_no_windup_over_a_long_standstill(standstill_log, tmp_path):
     # and the truth, within 3 % each (offline identify's own b is 1.5 % high on this log)
     for name in ("b", "a", "friction_coulomb"):
         assert abs(p[name] / truth[name] - 1) < 0.03, name
+
+
+def test_asymmetric_parquet_and_smooth(exact_log, tmp_path):
+    """--online-friction asymmetric with -o OUT.parquet and --smooth (the blocks replayed from the
+    spill): the per-direction levels' columns, equal to the identifier run directly on the arrays."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    path, run = exact_log
+    out = tmp_path / "est.parquet"
+    code, text, err = _invoke("replay", path, "--a", -12, "--b", 0.69, "--estimator", "uio", "--smooth",
+                              "--online-identify", "--online-friction", "asymmetric", "-o", out, "--json", "-q")
+    assert code == 0, err
+    o = json.loads(text)["online_identification"]
+    names = ("b", "a", "friction_coulomb_positive", "friction_coulomb_negative")
+    assert tuple(o["parameters"]) == names and o["friction"] == "asymmetric"
+    table = pq.read_table(out)
+    assert table.schema.field("online_excited").type == "bool"
+    direct = _core.OnlineIdentifier(k=o["k"], dt=o["dt"], friction="asymmetric", offset=False,
+                                    min_speed=o["min_speed"]).run(run.position, run.voltage, traces=True)["traces"]
+    for j, name in enumerate(names):
+        np.testing.assert_allclose(table.column(f"online_{name}").to_numpy(), direct["parameters"][:, j], rtol=1e-12)
+        np.testing.assert_allclose(table.column(f"online_{name}_stderr").to_numpy(), direct["stderr"][:, j],
+                                   rtol=1e-12)
+    # the levels against the simulator's: Fc +- offset (F = Fc sign(v) + offset)
+    axis = exact_axis.Axis()
+    assert o["parameters"]["friction_coulomb_positive"] == pytest.approx(axis.fc + axis.offset, rel=0.03)
+    assert o["parameters"]["friction_coulomb_negative"] == pytest.approx(axis.fc - axis.offset, rel=0.03)
+
+
+def test_a_sample_not_fed_holds_the_last_values(exact_log, tmp_path):
+    """A non-finite position: the traces there repeat the previous sample's, the filters restart
+    after it (restarts 1), and the traces go on (finite) after it."""
+    path, run = exact_log
+    i = 6000
+    bad = exact_axis.Run(time=run.time, position=run.position.copy(), voltage=run.voltage,
+                         true_position=run.true_position)
+    bad.position[i] = np.nan
+    log, out = tmp_path / "nan.mcap", tmp_path / "nan_est.mcap"
+    exact_axis.write(log, bad, sample_time=1e-3)
+    code, text, err = _invoke("replay", log, "--a", -12, "--b", 0.69, "--estimator", "uio", "--online-identify",
+                              "--k", 0.01, "--min-speed", 1e-3, "-o", out, "--json", "-q")
+    assert code == 0, err
+    o = json.loads(text)["online_identification"]
+    assert o["restarts"] == 1
+    tr = _read_topic(out, TOPIC, FIELDS)
+    for f in FIELDS:
+        assert tr[f][i] == tr[f][i - 1], f
+        assert np.all(np.isfinite(tr[f][i:].astype(float))), f
+    # before the hole: the identifier on the first i samples alone
+    head = _core.OnlineIdentifier(k=0.01, dt=1e-3, min_speed=1e-3).run(run.position[:i], run.voltage[:i], traces=True)
+    np.testing.assert_allclose(tr["b"][:i], head["traces"]["parameters"][:, 0], rtol=1e-12)
