@@ -200,3 +200,24 @@ def test_recursion_equals_weighted_batch_least_squares(exact_log):
     theta = np.linalg.solve(A, (phi * w[:, None]).T @ y)
     online = [r["parameters"][n] for n in ("b", "a", "friction_coulomb", "offset")]
     np.testing.assert_allclose(online, theta, rtol=1e-9)
+
+    # sigma^2: the forgotten mean of the squared a-priori errors e_i = y_i - phi_i theta_{i-1},
+    # weight w_i = lam w_{i-1} + 1; theta_{i-1} the batch solution of the rows before i; and the
+    # standard errors sqrt(P_ii sigma^2) with P = A^-1.
+    info, rhs = np.eye(4) / p0, np.zeros(4)
+    errors = np.empty(m)
+    for i in range(m):
+        errors[i] = y[i] - phi[i] @ np.linalg.solve(info, rhs)
+        info = lam * info + np.outer(phi[i], phi[i])
+        rhs = lam * rhs + phi[i] * y[i]
+    sigma2 = float(np.sum(w * errors ** 2) / np.sum(w))
+    p_diag = np.diag(np.linalg.inv(A))
+    se = [r["stderr"][n] for n in ("b", "a", "friction_coulomb", "offset")]
+    np.testing.assert_allclose(se, np.sqrt(p_diag * sigma2), rtol=1e-7)
+
+    # excited(): every P_ii below excited_ratio p0, at the boundary of the largest P_ii / p0
+    ratio = float(np.max(p_diag)) / p0
+    for factor, excited in ((1.25, True), (0.8, False)):
+        q = _core.OnlineIdentifier(k=k, dt=dt, forgetting=lam, p0=p0, min_speed=min_speed, trace_bound=1e300,
+                                   excited_ratio=factor * ratio).run(x, u)
+        assert q["excited"] is excited, factor
