@@ -176,7 +176,8 @@ def block_sums(ids: _F, X: _F, y: _F) -> tuple[npt.NDArray[np.float64], npt.NDAr
 def ripple_scan(x: _F, starts: _F, used: _F, X0: _F, y: _F, k: float, dt: float, omega0: float, step: float,
                 count: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def ripple_columns(x: _F, starts: _F, k: float, dt: float, omega: float) -> npt.NDArray[np.float64]: ...
-def block_sums_rows(time: _F, block: float, parts: list[_F], y: _F, used: _F) -> tuple[
+def block_sums_rows(time: _F, block: float, parts: list[_F], y: _F, used: _F,
+                    open: tuple[int, _F, _F, float, int] | None = None) -> tuple[
     npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
 
 class IdentificationChains:

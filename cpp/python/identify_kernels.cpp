@@ -461,7 +461,8 @@ Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pb
 
   m.def(
       "block_sums_rows",
-      [](const Array& time, double block, const py::list& parts, const Array& y, const Mask& used) {
+      [](const Array& time, double block, const py::list& parts, const Array& y, const Mask& used,
+         const py::object& open) {
         const py::ssize_t n = time.shape(0);
         if (time.ndim() != 1 || y.ndim() != 1 || used.ndim() != 1 || y.shape(0) != n || used.shape(0) != n)
           throw py::value_error("block_sums_rows: time, y and used (N,)");
@@ -478,13 +479,29 @@ Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pb
         }
         if (cols.empty() || cols.size() > 64) throw py::value_error("block_sums_rows: 1 to 64 columns");
         const int p = static_cast<int>(cols.size());
+        // open = (id, xtx (p, p), xty (p,), yty, count): the sums so far of the block the last call ended in
+        Array open_xtx, open_xty;
+        servo_uio::OpenBlockSums open_sums{};
+        const servo_uio::OpenBlockSums* open_ptr = nullptr;
+        if (!open.is_none()) {
+          const py::tuple o = open.cast<py::tuple>();
+          if (o.size() != 5) throw py::value_error("block_sums_rows: open = (id, xtx, xty, yty, count)");
+          open_xtx = Array::ensure(o[1]);
+          open_xty = Array::ensure(o[2]);
+          if (!open_xtx || !open_xty || open_xtx.ndim() != 2 || open_xtx.shape(0) != p || open_xtx.shape(1) != p ||
+              open_xty.ndim() != 1 || open_xty.shape(0) != p)
+            throw py::value_error("block_sums_rows: open's xtx (p, p) and xty (p,)");
+          open_sums = {o[0].cast<std::int64_t>(), open_xtx.data(), open_xty.data(), o[3].cast<double>(),
+                       o[4].cast<std::int64_t>()};
+          open_ptr = &open_sums;
+        }
         std::vector<double> xtx, xty, yty;
         std::vector<std::int64_t> count, ids;
         std::size_t runs;
         {
           py::gil_scoped_release release;
           runs = servo_uio::block_sums_rows(time.data(), block, cols.data(), p, y.data(), used.data(),
-                                            static_cast<std::size_t>(n), xtx, xty, yty, count, ids);
+                                            static_cast<std::size_t>(n), xtx, xty, yty, count, ids, open_ptr);
         }
         const py::ssize_t b = static_cast<py::ssize_t>(runs), pp = p;
         py::array_t<double> a({b, pp, pp}), c({b, pp}), d(b);
@@ -496,9 +513,11 @@ Returns (xtx (B, p, p), xty (B, p), yty (B,), count (B,)), one entry per run.)pb
         std::copy(ids.begin(), ids.end(), f.mutable_data());
         return py::make_tuple(a, c, d, e, f);
       },
-      py::arg("time"), py::arg("block"), py::arg("parts"), py::arg("y"), py::arg("used"),
+      py::arg("time"), py::arg("block"), py::arg("parts"), py::arg("y"), py::arg("used"), py::arg("open") = py::none(),
       R"pbdoc(block_sums of the used rows of the design matrix [parts...] (each (N,) or (N, m), not
-assembled), block ids floor(time / block). Returns (xtx, xty, yty, count, ids), one entry per run.)pbdoc");
+assembled), block ids floor(time / block). Returns (xtx, xty, yty, count, ids), one entry per run.
+open = (id, xtx, xty, yty, count): the sums so far of the block the previous call ended in; a
+first run of that id continues from them (the rounding of one call over the whole block).)pbdoc");
 
   m.def(
       "ripple_scan",

@@ -44,7 +44,7 @@ from servo_cli.identify.filters import (MAX_LOW_WEIGHT, VELOCITY_K_SAMPLES, Rows
 from servo_cli.identify.models import FRICTION_MODELS, FrictionModel, named_parameters, theta_from_parameters
 from servo_cli.identify.regression import BlockSums, Fit, evaluate, solve, t_quantile_975
 from servo_cli.log import LogReader, topics
-from servo_cli.replay.pipeline import GAP_THRESHOLD, ReplayOptions, ReplayParameters, replay
+from servo_cli.replay.pipeline import GAP_THRESHOLD, ReplayOptions, ReplayParameters, replay, with_position_limit
 from servo_cli.replay.timing import PROBE_INTERVALS, REGULAR_TOLERANCE, probe_dt
 
 #: Columns of the regression at most (the C++ kernels' limit: block_sums_rows, NonlinearScan).
@@ -365,7 +365,7 @@ class _Reader:
         if self.dt is None:
             self.dt = probe_dt((b["log_time"] for b in self._waiting), self.path, "the position topic").dt
         dt = self.dt
-        segments = _head_segments(self._waiting, dt) if self.choose or self.min_speed_choice is None else []
+        segments = _head_segments(self._waiting, dt, self._usable) if self.choose or self.min_speed_choice is None else []
         if self.choose:
             self.k_choice = choose_k(segments, dt, self.duration, self.k, self.resolution, self.units.position)
             k = self.k_choice.k
@@ -390,13 +390,13 @@ class _Reader:
             self.t0 = int(t[0])
         u_held = np.concatenate([[self.last_u], u[:-1]])
         self.last_u = float(u[-1])
-        good = np.isfinite(x) & np.isfinite(u)
+        good = self._usable(x, u)
         if good.any():
             self.u_min = min(self.u_min, float(np.min(u[good])))
             self.u_max = max(self.u_max, float(np.max(u[good])))
         prev = self.last_t if self.last_t is not None else int(t[0])
         gap = np.diff(t, prepend=prev) > GAP_THRESHOLD * self.dt * 1e9
-        good &= np.isfinite(u_held)  # the voltage held over the interval must be known too
+        good &= self._usable(np.zeros(1), u_held)  # the voltage held over the interval must be usable too
         cut = gap | ~good | np.r_[self.bad, ~good[:-1]]  # a new segment starts at a gap, after a bad sample
         self.last_t = int(t[-1])
         self.bad = not bool(good[-1])
@@ -426,6 +426,15 @@ class _Reader:
                         refit.sums.add_rows(rows.time, self.block, self._design(rows), rows.uf, rows.used)
         if self.refitting and self.samples >= REFIT_SAMPLES:
             self.refitting = False  # the refits' part of the log ends here (their filters' last rows pending)
+
+    def _usable(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The samples the filters may take: replay's bad-sample rule (docs/replay.md, "Bad
+        samples"), finite and within ``max_position`` (a linear axis) and ``max_voltage``, so that
+        a span replay rejects (and identify reports in ``excluded``) is not fitted either."""
+        limits = with_position_limit(ReplayOptions(), self.units)
+        with np.errstate(invalid="ignore", over="ignore"):
+            return (np.isfinite(x) & np.isfinite(u) & (np.abs(x) <= limits.max_position)
+                    & (np.abs(u) <= limits.max_voltage))
 
     def _design(self, rows: Rows) -> list[np.ndarray]:
         """The design matrix [acc, vel, H g...] (no vel: asymmetric), not assembled."""
@@ -459,12 +468,13 @@ class _Reader:
                 "dt_source": self.dt_source, "regular_tolerance": REGULAR_TOLERANCE}
 
 
-def _head_segments(blocks: list[dict], dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The head's good samples as segments without gaps: ``(time [s], position)`` each."""
+def _head_segments(blocks: list[dict], dt: float, usable) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The head's good samples (``usable(x, u)``: :meth:`_Reader._usable`) as segments without
+    gaps: ``(time [s], position)`` each."""
     t = np.concatenate([np.asarray(b["log_time"], np.int64) for b in blocks])
     x = np.concatenate([np.asarray(b["position"], np.float64) for b in blocks])
     u = np.concatenate([np.asarray(b["voltage"], np.float64) for b in blocks])
-    good = np.isfinite(x) & np.isfinite(u)
+    good = usable(x, u)
     cut = np.r_[True, np.diff(t) > GAP_THRESHOLD * dt * 1e9] | ~good | np.r_[False, ~good[:-1]]
     edges = list(np.flatnonzero(cut)) + [len(t)]
     out = []

@@ -76,15 +76,26 @@ class BlockSums:
     def add_rows(self, time: np.ndarray, block: float, parts: list[np.ndarray], y: np.ndarray,
                  used: np.ndarray) -> None:
         """Adds the used rows of the design matrix ``[parts...]`` (each (N,) or (N, m), not
-        assembled), block ids ``floor(time / block)`` (non-decreasing)."""
-        xtx, xty, yty, count, ids = _core.block_sums_rows(time, block, parts, y, np.asarray(used, dtype=np.uint8))
+        assembled), block ids ``floor(time / block)`` (non-decreasing). A block the previous
+        rows ended in is continued from its sums row by row (in C++), so the sums do not depend on
+        how the rows were split between calls (the reader's chunks): bit for bit."""
+        last = self._n - 1
+        open_sums = None if self._open is None or self._n == 0 else (
+            self._open, self._xtx[last], self._xty[last], float(self._yty[last]), int(self._count[last]))
+        xtx, xty, yty, count, ids = _core.block_sums_rows(time, block, parts, y, np.asarray(used, dtype=np.uint8),
+                                                          open_sums)
         if len(ids):
-            self._append(int(ids[0]), int(ids[-1]), xtx, xty, yty, count)
+            self._append(int(ids[0]), int(ids[-1]), xtx, xty, yty, count, continued=open_sums is not None)
 
-    def _append(self, first_id: int, last_id: int, xtx, xty, yty, count) -> None:
-        """Runs of rows' sums (ids of the first and the last run)."""
+    def _append(self, first_id: int, last_id: int, xtx, xty, yty, count, continued: bool = False) -> None:
+        """Runs of rows' sums (ids of the first and the last run); ``continued``: a first run of
+        the open block already holds its earlier sums (replaces them)."""
         i = 0
-        if first_id == self._open:  # the block continues from the previous rows
+        if first_id == self._open and continued:  # the kernel continued the open block's sums
+            last = self._n - 1
+            self._xtx[last], self._xty[last], self._yty[last], self._count[last] = xtx[0], xty[0], yty[0], count[0]
+            i = 1
+        elif first_id == self._open:  # the block continues from the previous rows
             last = self._n - 1
             self._xtx[last] += xtx[0]
             self._xty[last] += xty[0]

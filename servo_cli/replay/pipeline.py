@@ -848,14 +848,19 @@ class _Run:
         else:
             self.rejected.append(RejectedSpan(time, count, reason, index))
 
-    def _spans(self, mask: np.ndarray, t: np.ndarray, reason: str, base: int) -> None:
-        if not mask.any():
-            return
-        m = mask.astype(np.int8)
-        starts = np.flatnonzero(np.diff(m, prepend=0) == 1)
-        ends = np.flatnonzero(np.diff(m, append=0) == -1) + 1
-        for s0, s1 in zip(starts, ends):
-            self._reject(base + int(s0), (int(t[s0]) - self.t0) * 1e-9, int(s1 - s0), reason)
+    def _spans(self, masks: list[tuple[np.ndarray, str]], t: np.ndarray, base: int) -> None:
+        """Reports the runs of each (mask, reason), all in time order (not reason by reason: the
+        list is then the same however the log is cut into blocks)."""
+        found = []
+        for mask, reason in masks:
+            if not mask.any():
+                continue
+            m = mask.astype(np.int8)
+            starts = np.flatnonzero(np.diff(m, prepend=0) == 1)
+            ends = np.flatnonzero(np.diff(m, append=0) == -1) + 1
+            found += [(int(s0), int(s1), reason) for s0, s1 in zip(starts, ends)]
+        for s0, s1, reason in sorted(found):
+            self._reject(base + s0, (int(t[s0]) - self.t0) * 1e-9, s1 - s0, reason)
 
     def process(self, t, raw_x, raw_u, tr):
         """One block of paired samples -> its output block (None when every sample was dropped),
@@ -887,7 +892,7 @@ class _Run:
         late = t <= np.maximum.accumulate(np.concatenate([[prev], t]))[:-1]
         if not late.any():
             return t, raw_x, raw_u, tr, steps
-        self._spans(late, t, "duplicated or decreasing timestamp (dropped)", self.samples)
+        self._spans([(late, "duplicated or decreasing timestamp (dropped)")], t, self.samples)
         keep = ~late
         t, raw_x, raw_u = t[keep], raw_x[keep], raw_u[keep]
         tr = None if tr is None else tr[keep]
@@ -959,8 +964,8 @@ class _Run:
         with np.errstate(invalid="ignore", over="ignore"):
             finite = np.isfinite(x) & np.isfinite(u)
             good = finite & (np.abs(x) <= opts.max_position) & (np.abs(u) <= opts.max_voltage)
-        self._spans(~finite, t, "non-finite position or voltage", self.samples)
-        self._spans(finite & ~good, t, "position or voltage beyond the limits", self.samples)
+        self._spans([(~finite, "non-finite position or voltage"),
+                     (finite & ~good, "position or voltage beyond the limits")], t, self.samples)
         return good
 
     def _timing(self, t, d, good) -> tuple[np.ndarray, np.ndarray | None]:

@@ -106,8 +106,12 @@ def split_long_intervals(x, v, u, d, x0: float, v0: float, limit: float):
     """Splits every interval of ``d`` [s] longer than ``limit`` into equal sub-intervals, the
     position and velocity linear across them (from ``x0``, ``v0`` before the first sample) and
     the voltage held. Returns (x, v, u, d, take) with ``take`` the indices of the original
-    samples in the split arrays, or ``take = None`` when nothing needed splitting."""
-    m = np.maximum(np.ceil(d / (limit * (1 - 1e-12))), 1).astype(np.int64)
+    samples in the split arrays, or ``take = None`` when nothing needed splitting. Each interval
+    in the fewest equal parts ``d / m <= limit`` (as computed, so every part is accepted): one of
+    at most ``limit`` is not split (exactly ``limit`` included), one of ``2 limit`` in two."""
+    m = np.maximum(np.ceil(d / limit), 1).astype(np.int64)  # d / limit may round either way:
+    m += d / m > limit  # one part more where d / m rounds above the limit,
+    m -= (m > 1) & (d / np.maximum(m - 1, 1) <= limit)  # one fewer where m - 1 parts are within it
     if int(m.max(initial=1)) == 1:
         return x, v, u, d, None
     ends = np.cumsum(m)

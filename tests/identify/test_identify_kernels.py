@@ -97,6 +97,40 @@ def _rows_meat(X, y, ids, theta):
     return meat
 
 
+@pytest.mark.parametrize("hold", [2, 3, 10_000])
+def test_a_block_split_across_calls_has_the_sums_of_one_call_bit_for_bit(hold):
+    """Rows of one block arriving in several calls (the reader's chunks) are summed on from the
+    block's sums so far, row by row: the same rounding as one call, so identify's result does
+    not depend on the chunking (issue 26; adding the partial sums differed in the last bits).
+    Also with blocks folded (``hold``) and a call that holds no used row."""
+    rng = np.random.default_rng(12)
+    n = 3000
+    t = np.sort(rng.uniform(0, 3, n))
+    acc, vel, cols, y = rng.normal(size=n), rng.normal(size=n), rng.normal(size=(n, 2)), rng.normal(size=n)
+    used = rng.random(n) > 0.2
+    used[1000:1010] = False
+    one = BlockSums(4, hold=hold)
+    one.add_rows(t, 0.1, [acc, vel, cols], y, used)
+    cut = BlockSums(4, hold=hold)
+    edges = [0, 1, 2, 7, 500, 1000, 1010, 1011, 2999, n]
+    for a, b in zip(edges[:-1], edges[1:]):
+        cut.add_rows(t[a:b], 0.1, [acc[a:b], vel[a:b], cols[a:b]], y[a:b], used[a:b])
+    assert cut.blocks == one.blocks and cut.samples == one.samples == used.sum()
+    for got, want in zip(cut.totals(), one.totals()):
+        assert np.array_equal(got, want)
+    theta = rng.normal(size=4)
+    assert np.array_equal(cut.meat(theta), one.meat(theta))
+    # the sums themselves: numpy, row by row in order, per block
+    ids = np.floor(t / 0.1).astype(np.int64)
+    last = ids[used][-1]
+    m = used & (ids == last)
+    X = np.column_stack([acc, vel, cols])[m]
+    ref = np.zeros((4, 4))
+    for row in X:
+        ref += np.outer(row, row)
+    np.testing.assert_allclose(cut._xtx[cut._n - 1], ref, rtol=1e-13)
+
+
 @pytest.mark.parametrize("hold", [2, 3, 7, 10_000])
 def test_folded_blocks_give_the_same_fit(hold):
     """Blocks folded into moments (few held) give the estimate, the totals and the meat of the

@@ -77,7 +77,7 @@ class Eso {
 
   /// Advances over an interval of length `dt` (its own exact discretisation, recomputed: exp
   /// and the moment series, no heap); F_hat is `estimate()`. Refused (state unchanged, Status
-  /// naming "dt") unless 0 < p dt <= 1.
+  /// naming "dt") unless 0 < dt <= max_interval() = 1/p.
   Status step(const Sample<Scalar>& s, Scalar dt) noexcept {
     const Status st = check_interval(dt);
     if (!st) return st;
@@ -90,7 +90,9 @@ class Eso {
 
   Status check_interval(Scalar dt) const noexcept {
     if (!is_positive(dt)) return Status::invalid("dt", "finite and > 0");
-    if (params_.p * dt > Scalar(1)) return Status::invalid("dt", "<= 1/p (split a longer interval)");
+    // against max_interval() itself, not p dt <= 1: one ulp past 1/p can round to p dt = 1 and
+    // would be accepted, beyond "the longest interval accepted"
+    if (dt > max_interval()) return Status::invalid("dt", "<= 1/p (split a longer interval)");
     return Status::success();
   }
   /// The longest interval `step(sample, dt)` accepts: 1/p.

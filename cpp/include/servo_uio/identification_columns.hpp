@@ -201,13 +201,26 @@ struct StridedColumn {
   std::size_t stride;
 };
 
+/// The sums so far of a block the previous call ended in (rows of a block may come in several
+/// calls): `block_sums_rows` continues that block's run from them, row by row, so a block split
+/// across calls has the rounding of one call (not the sum of two partial sums).
+struct OpenBlockSums {
+  std::int64_t id;
+  const double* xtx;  // p x p
+  const double* xty;  // p
+  double yty;
+  std::int64_t count;
+};
+
 /// `block_sums` of the used rows (used[i] != 0) of the design matrix whose p columns are
 /// `columns` (not assembled), with the block id floor(time[i] / block) of each row; `ids` gets
-/// each run's id. Returns the runs.
+/// each run's id. With `open` and a first run of its id, that run starts from its sums.
+/// Returns the runs.
 inline std::size_t block_sums_rows(const double* time, double block, const StridedColumn* columns, int p,
                                    const double* y, const std::uint8_t* used, std::size_t n, std::vector<double>& xtx,
                                    std::vector<double>& xty, std::vector<double>& yty,
-                                   std::vector<std::int64_t>& count, std::vector<std::int64_t>& ids) {
+                                   std::vector<std::int64_t>& count, std::vector<std::int64_t>& ids,
+                                   const OpenBlockSums* open_block = nullptr) {
   std::size_t runs = 0;
   const std::size_t pp = static_cast<std::size_t>(p) * static_cast<std::size_t>(p);
   double xr[64];
@@ -226,6 +239,12 @@ inline std::size_t block_sums_rows(const double* time, double block, const Strid
       ids.push_back(id);
       a = xtx.data() + runs * pp;
       b = xty.data() + runs * static_cast<std::size_t>(p);
+      if (runs == 0 && open_block != nullptr && open_block->id == id) {
+        for (std::size_t i = 0; i < pp; ++i) a[i] = open_block->xtx[i];
+        for (int i = 0; i < p; ++i) b[i] = open_block->xty[i];
+        yty.back() = open_block->yty;
+        count.back() = open_block->count;
+      }
       open = id;
       ++runs;
     }

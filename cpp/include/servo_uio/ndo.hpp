@@ -11,7 +11,7 @@
 ///
 /// Irregular sampling: `step(sample, dt)` advances over an interval of its own length with the
 /// same closed forms recomputed; refused (state unchanged, Status naming "dt") unless
-/// 0 < L dt <= 1.
+/// 0 < dt <= max_interval() = 1/L.
 
 #include "first_order_filter.hpp"
 #include "model.hpp"
@@ -81,7 +81,9 @@ class Ndo {
 
   Status check_interval(Scalar dt) const noexcept {
     if (!is_positive(dt)) return Status::invalid("dt", "finite and > 0");
-    if (params_.L * dt > Scalar(1)) return Status::invalid("dt", "<= 1/L (split a longer interval)");
+    // against max_interval() itself, not L dt <= 1: one ulp past 1/L can round to L dt = 1 and
+    // would be accepted, beyond "the longest interval accepted"
+    if (dt > max_interval()) return Status::invalid("dt", "<= 1/L (split a longer interval)");
     return Status::success();
   }
   /// The longest interval `step(sample, dt)` accepts: 1/L.
