@@ -67,7 +67,8 @@ def test_sigint_during_a_multipart_upload_aborts_it(s3, long_log, tmp_path):
     staging.mkdir()
     env = {**os.environ, storage.UPLOAD_PART_ENV: "5", "TMPDIR": str(staging)}
     proc = subprocess.Popen([sys.executable, "-m", "servo_cli", "replay", str(long_log), "-o", s3.url(key), "-q"],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # not an inherited SIG_IGN
     deadline = time.monotonic() + 60
     while not s3.client.list_multipart_uploads(Bucket=BUCKET, Prefix=key).get("Uploads"):
         assert proc.poll() is None, proc.communicate()

@@ -20,24 +20,25 @@ from servo_cli.common import outputs, publish
 from servo_cli.log import LogReader, LogWriter, topics
 
 
-LONG = 1_200_000  # samples of the long logs
-
-
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
-    """A short /drive log and two 1 200 000-sample ones: a replay of one writes its first rows
-    after ~0.4 s and runs ~8 s more (2-core machine), so a signal sent when the staging file
-    first has content arrives mid-run even on a loaded machine (with 300 000 samples the margin
-    was ~1.8 s, and a loaded machine once let the replay finish first)."""
+    """A short /drive log and a 300 000-sample one (its replay takes a few seconds)."""
     d = tmp_path_factory.mktemp("logs")
     return {"short": drive_log(d / "short.mcap", 2000),
-            "long": drive_log(d / "long.mcap", LONG, chunk_size=1 << 20),
-            "long2": drive_log(d / "long2.mcap", LONG, chunk_size=1 << 20)}
+            "long": drive_log(d / "long.mcap", 300_000, chunk_size=1 << 20),
+            "long2": drive_log(d / "long2.mcap", 300_000, chunk_size=1 << 20)}
+
+
+def _default_sigint() -> None:
+    # A command started in the background of a non-interactive shell (`cmd &`, as a CI script or
+    # nohup may run the suite) inherits SIGINT ignored, and exec keeps it so: the child would not
+    # see the Ctrl-C these tests send. The CLI rightly leaves an inherited SIG_IGN alone.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _spawn(*args, cwd):
     return subprocess.Popen([sys.executable, "-m", "servo_cli", *map(str, args)], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
 def _wait_for(pred, timeout=30.0, what="condition"):
@@ -138,7 +139,7 @@ def test_two_concurrent_replays_one_wins_nothing_lost(logs, tmp_path):
     assert (tmp_path / "est.csv").read_bytes() == b_bytes  # B's result, untouched
     kept = list(tmp_path.glob(f"est.conflict-{a.pid}.csv"))
     assert len(kept) == 1 and kept[0].name in lines[0]
-    assert len(kept[0].read_text().splitlines()) == LONG + 1  # A's whole result: header + every sample
+    assert len(kept[0].read_text().splitlines()) == 300_001  # A's whole result: header + every sample
     assert _temps(tmp_path) == []
 
 
