@@ -238,3 +238,22 @@ def test_ripple_columns_with_steps_far_below_a_period():
     ref = filter_columns(lambda vv, xx: np.column_stack([np.sin(omega * xx), np.cos(omega * xx)]), np.zeros(n), x,
                          starts, k, dt)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+
+
+def test_low_speed_weight_is_the_linear_filter_of_the_indicator():
+    """back()'s low-speed weight H 1(|v| < min_speed) against scipy: the FOH discretisation of
+    1/(ks+1)^2 applied to the indicator (strict <: |v| = min_speed is not low), from rest at 1;
+    then at the speed threshold's boundary."""
+    from scipy.signal import cont2discrete, lfilter
+
+    k, dt, min_speed = 0.01, 1e-3, 0.05
+    rng = np.random.default_rng(0)
+    t = np.arange(3000) * dt
+    v = 0.1 * np.sin(2 * np.pi * 1.3 * t) + 0.02 * rng.standard_normal(t.size)
+    v[::7] = min_speed  # exactly at the threshold: not low
+    chains = _core.IdentificationChains(k, dt, 1)
+    chains.reset_columns(np.array([0.0]), 1.0)
+    _, w = chains.back(np.zeros((t.size, 1)), v, min_speed)
+    num, den, _ = cont2discrete(([1.0], [k * k, 2 * k, 1.0]), dt, method="foh")
+    indicator = (np.abs(v) < min_speed).astype(float)
+    np.testing.assert_allclose(w, lfilter(np.ravel(num), np.ravel(den), indicator - 1.0) + 1.0, rtol=0, atol=1e-12)

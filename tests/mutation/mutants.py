@@ -451,8 +451,8 @@ PY_ID = ["tests/identify/test_identify_models.py", "tests/identify/test_identify
          "tests/identify/test_identify_sim.py"]
 P = "servo_cli/identify/filters.py"
 MUTANTS += [
-    m("idpy-lookahead", P, "LOOKAHEAD = 2", "LOOKAHEAD = 1", "velocity estimate read one sample early (group delay 2 k_v)",
-      pytest=PY_ID),
+    m("idpy-lookahead", P, "self.lookahead = 2 * self.velocity_samples", "self.lookahead = self.velocity_samples",
+      "velocity estimate read one sample early (group delay 2 k_v)", pytest=PY_ID),
     m("idpy-gl-weights", P, "np.array([5.0, 8.0, 5.0]) / 9.0", "np.array([5.0, 8.0, 5.0]) / 9.09", "Gauss-Legendre weights -1 %",
       pytest=PY_ID),
     m("idpy-gl-nodes", P, "0.0, math.sqrt(0.6)])", "0.0, math.sqrt(0.5)])", "Gauss-Legendre: last node sqrt(0.6) -> sqrt(0.5)",
@@ -573,8 +573,15 @@ MUTANTS += [
       "dt probe stops after the first block", pytest=PY_INT + PY_REPLAY),
     m("tim-probe-zero-intervals", P, "d = d[d > 0][:PROBE_INTERVALS]", "d = d[d >= 0][:PROBE_INTERVALS]",
       "dt probe counts zero intervals", pytest=PY_INT + PY_REPLAY),
-    m("tim-split-count", P, "np.ceil(d / (limit * (1 - 1e-12)))", "np.ceil(d / (2 * limit))",
+    m("tim-split-count", P, "m = np.maximum(np.ceil(d / limit), 1).astype(np.int64)",
+      "m = np.maximum(np.ceil(d / (2 * limit)), 1).astype(np.int64)",
       "long intervals split in half as many parts (sub-intervals above the limit)", pytest=PY_INT + PY_REPLAY),
+    m("tim-split-fewest", P, "    m -= (m > 1) & (d / np.maximum(m - 1, 1) <= limit)", "",
+      "no check for fewer parts (an interval of exactly the limit split in two when d / limit rounds up)",
+      pytest=PY_INT + PY_REPLAY + ["tests/independent/test_interval_limits.py"]),
+    m("tim-split-exceed", P, "    m += d / m > limit", "",
+      "no extra part where d / m rounds above the limit (a part longer than the limit)",
+      pytest=PY_INT + PY_REPLAY + ["tests/independent/test_interval_limits.py"]),
     m("tim-split-position-held", P, "xs = xp[idx] + (x - xp)[idx] * frac", "xs = x[idx] + 0.0 * frac",
       "split intervals: position held at the end value instead of linear", pytest=PY_INT + PY_REPLAY),
 ]
