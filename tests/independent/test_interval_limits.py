@@ -138,3 +138,23 @@ def test_replay_splits_only_intervals_longer_than_the_limit(limit):
     est.run(xs, vs, us, ds)
     single = split_long_intervals(x[:1], v[:1], u[:1], d[:1], 0.0, 0.0, limit)
     assert single[4] is None  # nothing split: the arrays as given
+
+
+@pytest.mark.parametrize("limit", [0.01, 0.0123, 0.1, 2e-4])
+def test_splitting_where_the_division_rounds_down(limit):
+    """Intervals a few ulps above m limits (m = 1..200): where d / limit rounds down to the
+    integer m, m parts would each be an ulp over the limit: the split must take m + 1 (the
+    fewest within it, found by search here), and 2 m limits in 2 m parts, not fewer."""
+    d = []
+    for m in range(1, 201):
+        d += [float(np.nextafter(m * limit, np.inf)), float(np.nextafter(np.nextafter(m * limit, np.inf), np.inf))]
+    d = np.array(d)
+    rounds_down = d / np.maximum(np.ceil(d / limit), 1) > limit
+    assert rounds_down.sum() >= 5  # the premise: such intervals exist for this limit
+    n = len(d)
+    x, v, u = np.arange(1.0, n + 1), np.zeros(n), np.ones(n)
+    _, _, _, ds, take = split_long_intervals(x, v, u, d, 0.0, 0.0, limit)
+    parts = np.diff(np.concatenate([[-1], take]))
+    fewest = [next(m for m in range(1, 1000) if di / m <= limit) for di in d]
+    assert parts.tolist() == fewest
+    assert np.all(ds <= limit)
