@@ -106,7 +106,7 @@ Parallel runs use Dask (an embedded LocalCluster, or --scheduler ADDRESS) when i
 @click.option("--online-identify", is_flag=True,
               help="Also identify b, a, Coulomb friction and offset recursively (OnlineIdentifier, "
                    "docs/identify.md) over the replayed samples and print the final estimates (one log); with -o the "
-                   "traces too (/online_identification, or online_* columns). k: --k, else identify's choice "
+                   "traces too (/online_identification, or the columns online_b, online_a, ...). k: --k, else identify's choice "
                    "from the log; min_speed: --min-speed, else identify's derivation from the log.")
 @click.option("--forgetting", type=float, default=None, metavar="LAMBDA",
               help="--online-identify: the forgetting factor in (0, 1] (default 0.9999).")
