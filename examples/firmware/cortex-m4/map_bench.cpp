@@ -23,6 +23,7 @@
 #include <servo_uio/uio.hpp>
 
 #include "axis_model.hpp"
+#include "instruction_counter.hpp"
 #include "platform.hpp"
 #include "report.hpp"
 
@@ -32,37 +33,7 @@ constexpr int kPositions = 1024;
 float positions[kPositions];
 volatile float sink;
 
-volatile std::uint32_t& reg(std::uintptr_t address) { return *reinterpret_cast<volatile std::uint32_t*>(address); }
-constexpr std::uintptr_t kDemcr = 0xE000EDFCu, kDwtCtrl = 0xE0001000u, kDwtCyccnt = 0xE0001004u;
-constexpr std::uintptr_t kSystCsr = 0xE000E010u, kSystRvr = 0xE000E014u, kSystCvr = 0xE000E018u;
-
-bool dwt = false;
-float per_tick = 1.0f;  // instructions per SysTick tick (QEMU -icount), calibrated
-
-void counter_start() noexcept {
-  reg(kDemcr) = reg(kDemcr) | (1u << 24);  // TRCENA
-  dwt = reg(kDwtCtrl) != 0u;
-  if (dwt) {
-    reg(kDwtCyccnt) = 0u;
-    reg(kDwtCtrl) = reg(kDwtCtrl) | 1u;  // CYCCNTENA
-  }
-  reg(kSystRvr) = 0xFFFFFFu;
-  reg(kSystCvr) = 0u;
-  reg(kSystCsr) = 5u;  // processor clock, enabled, no interrupt
-}
-
-std::uint32_t now() noexcept { return dwt ? reg(kDwtCyccnt) : (0xFFFFFFu - reg(kSystCvr)); }
-std::uint32_t elapsed(std::uint32_t t0, std::uint32_t t1) noexcept { return dwt ? t1 - t0 : (t1 - t0) & 0xFFFFFFu; }
-
-void calibrate() noexcept {
-  if (dwt) return;
-  constexpr std::uint32_t turns = 200000u;
-  std::uint32_t r = turns;
-  const std::uint32_t t0 = now();
-  asm volatile("1: subs %0, %0, #1\n\t bne 1b" : "+r"(r));
-  const std::uint32_t t1 = now();
-  per_tick = static_cast<float>(2u * turns) / static_cast<float>(elapsed(t0, t1));
-}
+using namespace instruction_counter;
 
 using Map1 = servo_uio::PositionForceMap<float, 1>;
 using Map3 = servo_uio::PositionForceMap<float, 3>;

@@ -29,6 +29,7 @@
 
 #include <servo_uio/online_identifier.hpp>
 
+#include "instruction_counter.hpp"
 #include "platform.hpp"
 #include "report.hpp"
 
@@ -100,43 +101,8 @@ void intervals(float* h) noexcept {
   }
 }
 
-// --- counting (as map_bench.cpp) ------------------------------------------------------------
-bool dwt = false;
-float per_tick = 1.0f;
-#if defined(__arm__)
-volatile std::uint32_t& reg(std::uintptr_t address) { return *reinterpret_cast<volatile std::uint32_t*>(address); }
-constexpr std::uintptr_t kDemcr = 0xE000EDFCu, kDwtCtrl = 0xE0001000u, kDwtCyccnt = 0xE0001004u;
-constexpr std::uintptr_t kSystCsr = 0xE000E010u, kSystRvr = 0xE000E014u, kSystCvr = 0xE000E018u;
-constexpr bool kCounter = true;
-void counter_start() noexcept {
-  reg(kDemcr) = reg(kDemcr) | (1u << 24);
-  dwt = reg(kDwtCtrl) != 0u;
-  if (dwt) {
-    reg(kDwtCyccnt) = 0u;
-    reg(kDwtCtrl) = reg(kDwtCtrl) | 1u;
-  }
-  reg(kSystRvr) = 0xFFFFFFu;
-  reg(kSystCvr) = 0u;
-  reg(kSystCsr) = 5u;
-}
-inline std::uint32_t now() noexcept { return dwt ? reg(kDwtCyccnt) : (0xFFFFFFu - reg(kSystCvr)); }
-inline std::uint32_t elapsed(std::uint32_t t0, std::uint32_t t1) noexcept { return dwt ? t1 - t0 : (t1 - t0) & 0xFFFFFFu; }
-void calibrate() noexcept {
-  if (dwt) return;
-  constexpr std::uint32_t turns = 200000u;
-  std::uint32_t r = turns;
-  const std::uint32_t t0 = now();
-  asm volatile("1: subs %0, %0, #1\n\t bne 1b" : "+r"(r));
-  const std::uint32_t t1 = now();
-  per_tick = static_cast<float>(2u * turns) / static_cast<float>(elapsed(t0, t1));
-}
-#else
-constexpr bool kCounter = false;
-void counter_start() noexcept {}
-inline std::uint32_t now() noexcept { return 0u; }
-inline std::uint32_t elapsed(std::uint32_t, std::uint32_t) noexcept { return 0u; }
-void calibrate() noexcept {}
-#endif
+// --- counting (instruction_counter.hpp) -------------------------------------------------------
+using namespace instruction_counter;
 
 __attribute__((noinline)) bool k_empty(int i) noexcept {
   asm volatile("" ::: "memory");
