@@ -178,11 +178,12 @@ def test_restart_after_a_bad_span_on_the_per_interval_path(run, tmp_path):
     x[1500:1503] = np.nan
     opts = ReplayOptions(estimators=("uio",))
     r = replay(write(tmp_path / "jbad.mcap", t, x, u), opts, keep=True)
-    assert r.timing["path"] == "per-interval" and [s["samples"] for s in r.rejected] == [3]
+    assert r.timing["path"] in ("per-interval", "mixed") and [s["samples"] for s in r.rejected] == [3]
     dt = DRIVE.dt
     xs = x[1503:]
     d = np.r_[np.nan, np.diff(t[1503:])] * 1e-9  # as replay computes them: integer ns, then seconds
     d[0] = dt
+    d[np.abs(d / dt - 1) <= 1e-3] = dt  # within 0.1 % of dt: stepped as dt
     u_prev = np.concatenate([[u[1499]], u[1503:-1]])
     fresh = su.UioPosition(a=-123.0, b=0.69, k=1e-3, dt=dt)
     fresh.reset(xs[0])

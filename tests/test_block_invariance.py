@@ -145,22 +145,32 @@ def spoil(x, u, spans):
     return x, u
 
 
-def sample_times(n: int, kind: str, seed: int = 0, gaps=()) -> tuple[str, np.ndarray]:
-    """Sample times [ns]: regular at DT, or every interval off DT by 5-40 % (each block then
-    takes the per-interval path), with gaps (3 DT) before the samples ``gaps``."""
+def sample_times(n: int, kind: str, seed: int = 0, gaps=(), dt: float = DT) -> tuple[str, np.ndarray]:
+    """Sample times [ns] at ``dt``: regular; ``jittered`` (every interval off dt by 5-40 %: each
+    block then takes the per-interval path); or ``sub-tolerance`` (every interval off dt by up to
+    0.09 %, within REGULAR_TOLERANCE, and one in 200 off by 5-40 %: some blocks are all regular and
+    others are not, so a per-block timing rule would step the same interval two ways); with gaps
+    (3 dt) before the samples ``gaps``."""
     rng = np.random.default_rng(seed)
-    h = np.full(n, DT)
+    h = np.full(n, dt)
     if kind == "jittered":
         h *= 1 + rng.choice([-1.0, 1.0], n) * rng.uniform(0.05, 0.4, n)
+    elif kind == "sub-tolerance":
+        h *= 1 + rng.uniform(-9e-4, 9e-4, n)
+        odd = rng.random(n) < 1 / 200
+        h[odd] = dt * (1 + rng.choice([-1.0, 1.0], int(odd.sum())) * rng.uniform(0.05, 0.4, int(odd.sum())))
     for g in gaps:
-        h[g] = 3 * DT
+        h[g] = 3 * dt
     return kind, 1_000_000_000 + np.concatenate([[0], np.cumsum(np.rint(h[1:] * 1e9).astype(np.int64))])
 
 
+TIMINGS = ["regular", "jittered", "sub-tolerance"]
+
+
 @st.composite
-def timing(draw, n: int):
-    return sample_times(n, draw(st.sampled_from(["regular", "jittered"])), draw(st.integers(0, 2**32 - 1)),
-                        draw(st.lists(st.integers(1, n - 1), max_size=2)))
+def timing(draw, n: int, dt: float = DT):
+    return sample_times(n, draw(st.sampled_from(TIMINGS)), draw(st.integers(0, 2**32 - 1)),
+                        draw(st.lists(st.integers(1, n - 1), max_size=2)), dt)
 
 
 @SETTINGS
@@ -173,6 +183,10 @@ def timing(draw, n: int):
          times=sample_times(N, "jittered", 4, [74, 2000]), k_samples=1.2, uio_form="velocity")
 @example(cut=(500, None, [(500, 5, "nan", "voltage"), (995, 5, "beyond", "position")]),
          times=sample_times(N, "regular", 0, [1500]), k_samples=10.0, uio_form="position")
+# intervals within 0.1 % of dt in blocks with and without an irregular one (one-row to 40-row blocks)
+@example(cut=(40, None, []), times=sample_times(N, "sub-tolerance", 5), k_samples=10.0, uio_form="velocity")
+@example(cut=(7, 1, [(40, 3, "nan", "both")]), times=sample_times(N, "sub-tolerance", 6, [400]), k_samples=1.2,
+         uio_form="position")
 def test_replay_is_bit_identical_whatever_the_chunks_blocks_and_bad_spans(drive, tmp_path, monkeypatch, cut, times,
                                                                           k_samples, uio_form):
     """All four estimators, both UIO forms; k = 1.2 dt splits the jittered intervals above k
@@ -216,8 +230,10 @@ def test_the_reblocking_helper_cuts_as_asked(drive, tmp_path, monkeypatch):
     assert np.array_equal(got, x)
 
 
-def write_axis(path, run, x, u, **writer_options):
-    times = 1_000_000_000 + np.rint(run.time * 1e9).astype(np.int64)
+def write_axis(path, run, x, u, times=None, **writer_options):
+    """The axis log; ``times`` [ns] (None: the simulation's regular times)."""
+    if times is None:
+        times = 1_000_000_000 + np.rint(run.time * 1e9).astype(np.int64)
     meta = {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage", "sample_time": "0.001"}
     return write_drive(path, times, x, u, meta, **writer_options)
 
@@ -230,21 +246,28 @@ def identified(path, friction) -> str:
 
 
 @SETTINGS
-@given(cut=cutting(6000, max_span=30), friction=st.sampled_from(["coulomb", "asymmetric"]))
+@given(cut=cutting(6000, max_span=30), friction=st.sampled_from(["coulomb", "asymmetric"]),
+       times=timing(6000, dt=1e-3))
+@example(cut=(40, None, []), friction="coulomb", times=sample_times(6000, "sub-tolerance", 7, dt=1e-3))
+@example(cut=(3, 50, [(50, 4, "nan", "position")]), friction="asymmetric",
+         times=sample_times(6000, "sub-tolerance", 8, [2000], dt=1e-3))
 def test_identify_is_bit_identical_whatever_the_chunks_blocks_and_bad_spans(axis, tmp_path, monkeypatch, cut,
-                                                                            friction):
+                                                                            friction, times):
     """The identified parameters (and everything else of the JSON: intervals, fit, warnings,
     excluded spans) exactly equal; the regression's blocks (50 k = 0.5 s) straddle the reader's
-    blocks in most draws."""
+    blocks in most draws. The times are the axis's regular ones, or re-stamped with jitter (the
+    samples then do not follow the stamps: only the sameness is tested here)."""
     chunk, block, spans = cut
+    kind, t = times
+    t = None if kind == "regular" else t
     x, u = spoil(axis.position, axis.voltage, spans)
-    ref = identified(write_axis(tmp_path / "ref.mcap", axis, x, u), friction)
-    path = write_axis(tmp_path / "cut.mcap", axis, x, u, chunk_size=chunk * ROW)
+    ref = identified(write_axis(tmp_path / "ref.mcap", axis, x, u, t), friction)
+    path = write_axis(tmp_path / "cut.mcap", axis, x, u, t, chunk_size=chunk * ROW)
     if block is not None:
         reblocked(monkeypatch, block)
     got = identified(path, friction)
     monkeypatch.undo()
-    assert got == ref, (chunk, block, spans)
+    assert got == ref, (chunk, block, spans, kind)
 
 
 def test_identify_rejects_what_replay_rejects(axis, tmp_path):
@@ -265,3 +288,26 @@ def test_identify_rejects_what_replay_rejects(axis, tmp_path):
     for name in ("beyond-x", "beyond-u"):  # three samples fewer than the clean log's fit: a small change
         for key, value in results["clean"].items():
             assert results[name][key] == pytest.approx(value, rel=1e-2), (name, key)
+
+
+@pytest.mark.parametrize("chunk, block", [(40, None), (1, None), (3000, 7)])
+def test_online_identification_is_bit_identical_whatever_the_chunks(axis, tmp_path, monkeypatch, chunk, block):
+    """replay --online-identify on sub-tolerance jitter (intervals within 0.1 % of dt, one in 200
+    beyond it) with a gap: the final estimates and their errors equal the one-block replay's."""
+    from servo_cli.replay.online import OnlineIdentification
+
+    _, t = sample_times(6000, "sub-tolerance", 9, [3100], dt=1e-3)
+    options = ReplayOptions(estimators=("uio",), t_min=0.0, parameters=ReplayParameters(a=-12.0, b=0.69))
+
+    def run(path):
+        r = replay(path, options, online=OnlineIdentification())
+        return json.dumps(r.online_identification, sort_keys=True)
+
+    ref = run(write_axis(tmp_path / "ref.mcap", axis, axis.position, axis.voltage, t))
+    path = write_axis(tmp_path / "cut.mcap", axis, axis.position, axis.voltage, t, chunk_size=chunk * ROW)
+    if block is not None:
+        reblocked(monkeypatch, block)
+    got = run(path)
+    monkeypatch.undo()
+    assert got == ref
+    assert json.loads(ref)["restarts"] >= 1  # the gap

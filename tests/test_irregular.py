@@ -199,8 +199,12 @@ def test_jittered_log_takes_the_per_interval_path_and_keeps_its_accuracy(jitter_
     opts = ReplayOptions(estimators=("uio",), uio_form="velocity", t_min=0.05)
     reg = replay(jitter_logs["regular"][0], opts)
     irr = replay(jitter_logs["irregular"][0], opts)
-    assert reg.timing["path"] == "fixed-dt" and irr.timing["path"] == "per-interval"
-    assert irr.timing["per_interval_samples"] == irr.samples
+    assert reg.timing["path"] == "fixed-dt" and irr.timing["path"] == "mixed"
+    # counted per interval (the first sample has none): those within 0.1 % of dt (the probed median:
+    # on the 1 us grid, exactly it) are stepped as dt, all others with their own length
+    d = np.diff(np.rint(jitter_logs["irregular"][1] * 1e6))
+    assert irr.timing["fixed_dt_samples"] == int(np.count_nonzero(d == np.median(d[:1000]))) > 0
+    assert irr.timing["per_interval_samples"] == irr.samples - 1 - irr.timing["fixed_dt_samples"]
     assert irr.irregular_intervals > 1000 and not irr.gaps
     e_reg, e_irr = reg.metrics["uio"]["rms"], irr.metrics["uio"]["rms"]
     assert e_irr <= 1.3 * e_reg
@@ -216,7 +220,7 @@ def test_jittered_log_takes_the_per_interval_path_and_keeps_its_accuracy(jitter_
 def test_position_form_and_all_estimators_on_a_jittered_log(jitter_logs):
     path = jitter_logs["irregular"][0]
     r = replay(path, ReplayOptions(t_min=0.05, parameters=ReplayParameters(sigma=60.0)))
-    assert r.timing["path"] == "per-interval"
+    assert r.timing["path"] == "mixed" and r.timing["per_interval_samples"] > 0.95 * r.samples
     reg = replay(jitter_logs["regular"][0], ReplayOptions(t_min=0.05, parameters=ReplayParameters(sigma=60.0)))
     for name in ("uio", "eso", "ndo"):
         assert r.metrics[name]["rms"] <= 1.3 * reg.metrics[name]["rms"], name
@@ -289,8 +293,8 @@ def test_missing_plant_parameter_points_to_identify(tmp_path, capsys):
 
 
 def test_a_log_regular_then_jittered_mixes_the_paths(jitter_logs, tmp_path):
-    """The path is chosen per block: the regular first part takes the fixed-dt path (the same
-    estimates as the regular log's, bit for bit), the jittered rest the per-interval one."""
+    """The regular first part is stepped as dt (the same estimates as the regular log's, bit for
+    bit), the jittered rest with each interval's own length but those within 0.1 % of dt."""
     _, ts_r, x_r, u_r, f_r = jitter_logs["regular"]
     n = len(ts_r)
     h = _intervals(n, 1e-4, 0.4)
@@ -305,21 +309,59 @@ def test_a_log_regular_then_jittered_mixes_the_paths(jitter_logs, tmp_path):
     mixed = replay(path, opts, keep=True)
     reg = replay(jitter_logs["regular"][0], opts, keep=True)
     assert mixed.timing["path"] == "mixed"
-    assert 0 < mixed.timing["fixed_dt_samples"] < n and mixed.timing["per_interval_samples"] > n // 3
-    first = mixed.timing["fixed_dt_samples"]
+    assert mixed.timing["fixed_dt_samples"] == n // 2 - 1 + int(np.count_nonzero(np.rint(h[n // 2:] * 1e6) == 100))
+    assert mixed.timing["per_interval_samples"] == n - 1 - mixed.timing["fixed_dt_samples"]
+    first = n // 2  # the first irregular interval ends at sample n // 2
     np.testing.assert_array_equal(mixed.signals["uio"][:first], reg.signals["uio"][:first])
     assert mixed.metrics["uio"]["rms"] <= 1.3 * reg.metrics["uio"]["rms"]
 
 
-@pytest.mark.parametrize("jitter_ns, path", [(500, "fixed-dt"), (900, "fixed-dt"), (1100, "per-interval"),
-                                            (2000, "per-interval")])
+@pytest.mark.parametrize("jitter_ns, path", [(500, "fixed-dt"), (900, "fixed-dt"), (999, "fixed-dt"), (1001, "mixed"),
+                                            (1100, "mixed"), (2000, "mixed")])
 def test_the_regularity_rule_is_0p1_percent_of_dt(tmp_path, jitter_ns, path):
-    """Intervals within 0.1 % of dt (here 1 ms +- 0.05 % and +- 0.09 %) keep the fixed-dt path; +- 0.11 % and
-    +- 0.2 % do not."""
+    """Intervals within 0.1 % of dt (here 1 ms +- 0.05 %, +- 0.09 % and +- 0.0999 %) keep the fixed-dt path;
+    +- 0.1001 %, +- 0.11 % and +- 0.2 % do not: those intervals (two thirds of them; the others are 1 ms)
+    are stepped with their own length, counted sample by sample."""
     log = _log_1khz(tmp_path / "j.mcap", median_ns=1_000_000, jitter_ns=jitter_ns)
     r = replay(log, ReplayOptions(estimators=("uio",), position="/drive:position", voltage="/drive:voltage",
                                   parameters=ReplayParameters(a=A, b=B, k=2e-3)))
     assert r.timing["path"] == path and r.dt == pytest.approx(1e-3)
+    off = r.timing["per_interval_samples"]
+    assert r.timing["fixed_dt_samples"] + off == r.samples - 1
+    assert (off == 0) if path == "fixed-dt" else (0.6 < off / r.samples < 0.73)
+
+
+def test_dt_beyond_k_within_the_slack_steps_each_interval_with_its_own_length(tmp_path):
+    """A median of 1.000001 ms with k = 1 ms (within LIMIT_SLACK): every interval is stepped with
+    its own length, none rounded to the clipped dt although all are within 0.1 % of it; one above
+    k is two equal sub-steps (position linear, voltage held). Against the
+    position-form UIO stepped here through those sub-steps directly."""
+    path = _log_1khz(tmp_path / "slack.mcap")  # 1 000 001 +- 200 ns
+    r = replay(path, ReplayOptions(estimators=("uio",), uio_form="position", position="/drive:position",
+                                   voltage="/drive:voltage", parameters=ReplayParameters(a=A, b=B, k=1e-3)), keep=True)
+    assert r.timing["path"] == "per-interval" and r.dt == pytest.approx(1.000001e-3, rel=1e-9)
+    t = r.signals["log_time"]
+    x, u = r.signals["position"], r.signals["voltage"]
+    d = np.diff(t) * 1e-9
+    assert np.all(np.abs(d / 1e-3 - 1) <= 1e-3) and np.count_nonzero(d > 1e-3) > 1000  # "regular", many above k
+    xs, us, ds, take = [x[0]], [0.0], [1e-3], [0]  # the first sample: at rest, interval dt
+    for n in range(1, len(x)):
+        parts = 2 if d[n - 1] > 1e-3 else 1
+        for j in range(1, parts + 1):
+            xs.append(x[n] if j == parts else x[n - 1] + (x[n] - x[n - 1]) * (j / parts))
+            us.append(u[n - 1])
+            ds.append(d[n - 1] / parts)
+        take.append(len(xs) - 1)
+    xs, us, ds = np.array(xs), np.array(us), np.array(ds)
+    uio = _core.UioPosition(A, B, 1e-3, 1e-3)
+    uio.reset(float(x[0]))
+    ref = uio.run(xs, np.zeros(len(xs)), us, ds)[take]
+    np.testing.assert_allclose(r.signals["uio"], ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    # stepped as the clipped dt instead, the estimates would differ by ~1e-6 of their size
+    fixed = _core.UioPosition(A, B, 1e-3, 1e-3)
+    fixed.reset(float(x[0]))
+    rounded = fixed.run(x, np.zeros(len(x)), np.r_[0.0, u[:-1]])
+    assert np.max(np.abs(rounded - ref)) > 1e-8 * np.max(np.abs(ref))
 
 
 def test_dt_probe_is_the_median_of_positive_intervals_over_blocks():

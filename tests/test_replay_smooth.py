@@ -126,7 +126,8 @@ def test_identical_whatever_the_block_size(run, tmp_path):
 
 def test_irregular_timing_per_interval(run, tmp_path):
     """Intervals varying by +-40 %: each backward step takes its own interval's coefficients
-    (the recursion written out here per sample)."""
+    (the recursion written out here per sample), but an interval within 0.1 % of dt, which the
+    causal pass stepped as dt, takes dt's."""
     n = 3000
     rng = np.random.default_rng(3)
     h = np.rint(DT * (1 + 0.4 * rng.uniform(-1, 1, n)) * 1e9).astype(np.int64)
@@ -135,12 +136,13 @@ def test_irregular_timing_per_interval(run, tmp_path):
     x, u = run.measured_position[:n], run.voltage[:n]
     path = write(tmp_path / "jitter.mcap", t, x, u)
     r = replay(path, ReplayOptions(estimators=("uio",), uio_form="velocity", smooth=True), keep=True)
-    assert r.timing["path"] == "per-interval"
+    assert r.timing["path"] == "mixed" and r.timing["per_interval_samples"] > 0.99 * n
     f = r.signals["uio"]
     y = np.empty(n)
     y[-1] = f[-1]
     for i in range(n - 2, -1, -1):
         hi = (t[i + 1] - t[i]) * 1e-9
+        hi = DT if abs(hi / DT - 1) <= 1e-3 else hi
         p = math.exp(-hi / K)
         c = K / hi * (1 - p)
         y[i] = p * y[i + 1] + (c - p) * f[i + 1] + (1 - c) * f[i]

@@ -17,7 +17,8 @@ set(SERVO_UIO_TESTS
   test_axis_twin
   test_reverse_filter
   test_online_identifier
-  test_self_commissioning)
+  test_self_commissioning
+  test_validation_bounds)
 
 foreach(name IN LISTS SERVO_UIO_TESTS)
   add_executable(${name} ${name}.cpp)

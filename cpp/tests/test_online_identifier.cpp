@@ -7,7 +7,9 @@
 // validation failures.
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string_view>
+#include <vector>
 
 #include <servo_uio/online_identifier.hpp>
 
@@ -234,6 +236,96 @@ void validation() {
 }  // namespace
 
 
+// The selection's and the forgetting's bounds at their boundary, in float and double: a row
+// whose |v| equals min_speed is not used, one whose low-speed weight equals max_low_weight is;
+// a trace equal to trace_bound still forgets. Each pair of runs differs only in the bound, by
+// one ulp, so their histories are bit for bit the same up to the boundary sample.
+template <typename Scalar>
+struct Run {
+  std::vector<bool> used;
+  std::vector<Scalar> v, w, trace_before, b;
+};
+
+template <typename Scalar>
+Run<Scalar> run_axis(const typename OnlineIdentifier<Scalar>::Params& p, long n) {
+  OnlineIdentifier<Scalar> id(p);
+  Axis axis;
+  Run<Scalar> r;
+  const double dt = static_cast<double>(p.dt);
+  for (long i = 0; i < n; ++i) {
+    const double t = static_cast<double>(i) * dt;
+    r.trace_before.push_back(id.trace());
+    r.used.push_back(id.step(static_cast<Scalar>(axis.x(t)), static_cast<Scalar>(axis.u(t + 0.5 * dt))));
+    r.v.push_back(id.velocity());
+    r.w.push_back(id.low_speed_weight());
+    r.b.push_back(id.estimates().b);
+  }
+  return r;
+}
+
+template <typename Scalar>
+void selection_bounds() {
+  typename OnlineIdentifier<Scalar>::Params p;
+  p.dt = Scalar(1e-4);
+  p.k = Scalar(5e-3);
+  p.min_speed = Scalar(1e-3);
+  const long n = 6000;
+  const Run<Scalar> probe = run_axis<Scalar>(p, n);
+  // min_speed: a used sample late in the run; min_speed set to its |v| (B) and one ulp below (A)
+  long at = -1;
+  for (long i = n - 1; i > n / 2; --i)
+    if (probe.used[static_cast<std::size_t>(i)]) { at = i; break; }
+  CHECK(at > 0);
+  const Scalar speed = std::fabs(probe.v[static_cast<std::size_t>(at)]);
+  auto q = p;
+  q.max_low_weight = std::nextafter(Scalar(1), Scalar(0));  // the weight never decides here
+  q.min_speed = speed;
+  const Run<Scalar> at_bound = run_axis<Scalar>(q, at + 2);
+  q.min_speed = std::nextafter(speed, Scalar(0));
+  const Run<Scalar> below = run_axis<Scalar>(q, at + 2);
+  const auto last = static_cast<std::size_t>(at);
+  CHECK(std::fabs(at_bound.v[last]) == speed && below.v[last] == at_bound.v[last]);
+  CHECK(below.used[last] && !at_bound.used[last]);  // |v| > min_speed, strictly
+  // and that |v| enters the low-speed weight at the next sample as low speed (|v| <= min_speed)
+  CHECK(at_bound.w[last] == below.w[last] && at_bound.w[last + 1] > below.w[last + 1]);
+
+  // max_low_weight: a used sample whose weight is strictly inside (0, 1); the bound set to it
+  // (A: used) and one ulp below (B: not used)
+  at = -1;
+  for (long i = 1; i < n; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    if (probe.used[j] && probe.w[j] > Scalar(0) && probe.w[j] < Scalar(0.1)) { at = i; break; }
+  }
+  CHECK(at > 0);
+  if (at > 0) {
+    const auto j = static_cast<std::size_t>(at);
+    q = p;
+    q.max_low_weight = probe.w[j];
+    const Run<Scalar> on = run_axis<Scalar>(q, at + 1);
+    q.max_low_weight = std::nextafter(probe.w[j], Scalar(0));
+    const Run<Scalar> off = run_axis<Scalar>(q, at + 1);
+    CHECK(on.w[j] == probe.w[j] && off.w[j] == probe.w[j]);
+    CHECK(on.used[j] && !off.used[j]);  // weight <= max_low_weight, inclusive
+  }
+
+  // trace_bound = n p0 (its least valid value): the first update starts at trace = n p0 and
+  // still forgets, as with no bound at all (its lambda scales D, so a first update without
+  // forgetting shows in every later estimate: mutant vb-oi-trace-runtime)
+  q = p;
+  q.trace_bound = Scalar(4) * q.p0;
+  const Run<Scalar> bounded = run_axis<Scalar>(q, n);
+  q.trace_bound = std::numeric_limits<Scalar>::max();
+  const Run<Scalar> free_run = run_axis<Scalar>(q, n);
+  long first = -1;
+  for (long i = 0; i < n; ++i)
+    if (bounded.used[static_cast<std::size_t>(i)]) { first = i; break; }
+  CHECK(first > 0 && bounded.trace_before[static_cast<std::size_t>(first)] == Scalar(4) * q.p0);
+  bool same = true;
+  for (long i = 0; i < n; ++i) same = same && bounded.b[static_cast<std::size_t>(i)] == free_run.b[static_cast<std::size_t>(i)];
+  CHECK(same);
+
+}
+
 int main() {
   const auto d = converge<double>(false, 20.0);
   const auto f = converge<float>(false, 20.0);
@@ -246,5 +338,7 @@ int main() {
   long_run_with_standstills();
   bounded_trace_at_constant_velocity();
   validation();
+  selection_bounds<float>();
+  selection_bounds<double>();
   return servo_uio_test::finish("test_online_identifier");
 }

@@ -173,22 +173,22 @@ def replay_command(logs, estimator, output, summary, force, position, voltage, t
         return
     _print_result(result, t_min)
     if result.online_identification is not None:
-        _print_online(result.online_identification)
+        _print_online(result.online_identification, result.units)
 
 
-def _print_online(o: dict) -> None:
-    """The final estimates of --online-identify."""
+def _print_online(o: dict, units) -> None:
+    """The final estimates of --online-identify, with their units (the axis's)."""
     if not o["parameters"]:
         click.echo("online identification: no samples")
         return
     click.echo(f"online identification (friction {o['friction']}, forgetting {o['forgetting']:g}, k {o['k']:.6g} s, "
-               f"min_speed {o['min_speed']:.3g}, {o['updates']} rows"
+               f"min_speed {o['min_speed']:.3g} {units.velocity}, {o['updates']} rows"
                f"{', excited' if o['excited'] else ', NOT excited enough'}):")
     where = {"option": "given", "log": "chosen from the log"}
     click.echo(f"  k {where.get(o['k_source'], o['k_source'])}: {escape(o['k_reason'])}")
     click.echo(f"  min_speed {where.get(o['min_speed_source'], o['min_speed_source'])}: {escape(o['min_speed_reason'])}")
     for name, value in o["parameters"].items():
-        click.echo(f"  {name:<26} {value:>14.6g} +- {o['stderr'][name]:.3g}")
+        click.echo(f"  {name:<26} {value:>14.6g} +- {o['stderr'][name]:<11.3g} {units.of_parameter(name)}".rstrip())
 
 
 def _print_result(result, t_min: float) -> None:
@@ -263,8 +263,8 @@ def _timing_line(dt: float, timing: dict) -> str:
     path = timing.get("path", "fixed-dt")
     what = {"fixed-dt": "fixed-dt path (every interval within 0.1 % of dt)",
             "per-interval": "per-interval path (each interval its own exact step)",
-            "mixed": (f"mixed: fixed-dt for {timing.get('fixed_dt_samples')} samples, per-interval for "
-                      f"{timing.get('per_interval_samples')}")}[path]
+            "mixed": (f"mixed: {timing.get('fixed_dt_samples')} samples stepped as dt (within 0.1 %), "
+                      f"{timing.get('per_interval_samples')} with their own interval")}[path]
     return f"timing: dt = {dt:.9g} s, {what}"
 
 

@@ -20,12 +20,14 @@ A sample is used when it is at least ``8 k`` after the start of its segment (the
 at rest, the axis may not) and ``w <= max_low_weight``. A segment ends at a gap (interval over
 1.5 dt) or a bad (non-finite) sample; the filters restart after it.
 
-Timing (the rule of the replay, :mod:`servo_cli.replay.timing`): a chunk whose intervals are all
-within ``REGULAR_TOLERANCE`` (0.1 %) of ``dt`` is filtered with the coefficients of ``dt`` (the
-fixed-dt path); any other chunk with each sample's own interval (the per-interval path: every
-chain discretised exactly over that interval, the position linear and the voltage and the
-columns held across it, as the estimators' ``step(sample, dt)``). The interval of a segment's
-first sample carries no motion (the chains start at rest there) and counts as ``dt``.
+Timing (the rule of the replay, :mod:`servo_cli.replay.timing`, sample by sample): an interval
+within ``REGULAR_TOLERANCE`` (0.1 %) of ``dt`` is filtered with the coefficients of ``dt``; any
+other with its own (every chain discretised exactly over that interval, the position linear and
+the voltage and the columns held across it, as the estimators' ``step(sample, dt)``). A chunk of
+regular intervals only runs the fixed-dt path, any other the per-interval path with its regular
+intervals set to ``dt`` (bit for bit the same steps), so the filters do not depend on how the log
+is chunked. The interval of a segment's first sample carries no motion (the chains start at rest
+there) and counts as ``dt``.
 """
 from __future__ import annotations
 
@@ -39,7 +41,7 @@ from servo_cli import _core
 from servo_cli.identify.models import FrictionModel
 from servo_cli.replay.choose_k import WARMUP_K
 from servo_cli.replay.min_speed import VELOCITY_K_SAMPLES
-from servo_cli.replay.timing import REGULAR_TOLERANCE, regular_or_intervals  # noqa: F401 (identify's users import it here)
+from servo_cli.replay.timing import REGULAR_TOLERANCE, count_intervals, regular_or_intervals  # noqa: F401 (identify's users import it here)
 
 #: Samples of look-ahead that align the velocity estimate (group delay 2 k_v, k_v = dt: the
 #: filter constant VELOCITY_K_SAMPLES of servo_cli.replay.min_speed, in sample times).
@@ -65,13 +67,15 @@ class Rows:
     restart: bool  # True when these rows start a new segment
     used_strict: np.ndarray | None = None  # bool: enters the stricter selection (sensitivity check)
     intervals: np.ndarray | None = None  # [s] the interval ending at each row, when filtered per interval
+    low_weight: np.ndarray | None = None  # H[1(|v| < v_min)]: the share of each row's weight from low speed
 
     def head(self, n: int) -> "Rows":
         """The first ``n`` rows."""
         return Rows(time=self.time[:n], position=self.position[:n], velocity=self.velocity[:n], acc=self.acc[:n],
                     vel=self.vel[:n], uf=self.uf[:n], columns=self.columns[:n], used=self.used[:n],
                     restart=self.restart, used_strict=None if self.used_strict is None else self.used_strict[:n],
-                    intervals=None if self.intervals is None else self.intervals[:n])
+                    intervals=None if self.intervals is None else self.intervals[:n],
+                    low_weight=None if self.low_weight is None else self.low_weight[:n])
 
 
 class SignalFilters:
@@ -122,11 +126,14 @@ class SignalFilters:
             self.chains.reset_position(float(x[0]))
             self._started = True
         d = np.diff(time, prepend=self.dt if self._last_time is None else self._last_time)
-        if self._last_time is None:
+        first = self._last_time is None
+        if first:
             d[0] = self.dt  # the segment's first sample: the chains rest there
         self._last_time = float(time[-1])
         intervals = self._intervals(d)
-        self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(x)
+        fixed, varying = count_intervals(d / self.dt, first)  # per sample, whatever the chunks
+        self.path_samples["fixed-dt"] += fixed
+        self.path_samples["per-interval"] += varying
         acc, vel, uf, vest = self.chains.front(x, u_held, intervals)
         new = {"time": time, "x": x, "acc": acc, "vel": vel, "uf": uf, "v": vest, "d": d}
         if self._pending is not None:
@@ -155,12 +162,12 @@ class SignalFilters:
         restart, self._new_segment = self._new_segment, False
         return Rows(time=new["time"][:n], position=xs, velocity=v, acc=new["acc"][:n], vel=new["vel"][:n],
                     uf=new["uf"][:n], columns=cols.reshape(n, self.columns), used=used, restart=restart,
-                    used_strict=used_strict, intervals=row_intervals)
+                    used_strict=used_strict, intervals=row_intervals, low_weight=w)
 
 
     def _intervals(self, d: np.ndarray) -> np.ndarray | None:
         """None (the fixed-dt path) when every interval is within REGULAR_TOLERANCE of dt,
-        else the intervals themselves (the per-interval path)."""
+        else the intervals, those within it set to dt (:func:`regular_or_intervals`)."""
         return regular_or_intervals(d, self.dt)
 
 
@@ -202,9 +209,7 @@ def filter_columns(fn: FrictionModel | Callable[[np.ndarray, np.ndarray], np.nda
     segment), as :class:`SignalFilters` computes them: for in-memory refits. ``fn``: a
     :class:`FrictionModel` (its columns, means in C++) or any function of ``(v, x)``.
     ``time``: the rows' times [s], for the per-interval path of irregular logs (None: every
-    interval ``dt``). The timing path is decided per segment here and per chunk in
-    :class:`SignalFilters`: on a log that mixes both they may differ by the fixed-dt
-    coefficients' error, at most ``REGULAR_TOLERANCE`` of an interval."""
+    interval ``dt``), by the per-sample rule of :class:`SignalFilters`."""
     means = ((lambda vv, xx: model_interval_means(fn, vv, xx)) if isinstance(fn, FrictionModel)
              else (lambda vv, xx: interval_means(fn, vv, xx)))
     out = None

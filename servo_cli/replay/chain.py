@@ -146,6 +146,7 @@ class EstimatorChain:
             v = np.diff(x, prepend=self.last_x) / self.dt
             out = {name: est.run(x, v, u_prev) for name, est in self.estimators.items()}
             self.last_raw = float(v[-1])
+            self.last_d = self.dt  # the interval last stepped, for the next block's re-timing
         else:
             v = self._retimed_velocity(x, intervals)
             xs, vs, us, ds, take = split_long_intervals(x, v, u_prev, intervals, self.last_x, self.last_v, self.limit)

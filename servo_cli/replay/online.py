@@ -7,7 +7,8 @@ the loop in C++, the state carried across blocks.
 ``k`` is ``--k`` when given, else :func:`.choose_k.choose_k` with identify's wording (the log's
 metadata ``k``, the UIO's, is not used: identify does not use it either); ``min_speed`` is
 ``--min-speed`` when given, else :func:`.min_speed.derive` (no constant in m/s). ``dt`` is the
-replay's. The regular blocks take the fixed-dt step, the others each interval its own; a gap (an
+replay's. Timing by the replay's rule (:func:`.timing.regular_or_intervals`, sample by sample):
+an interval within 0.1 % of dt is stepped as dt, any other with its own length; a gap (an
 interval over 2 dt, the identifier's limit) or a non-finite sample restarts the filters (estimates
 and covariance kept).
 
@@ -28,6 +29,7 @@ from servo_cli.common.errors import ServoCliError
 from servo_cli.replay import min_speed as min_speed_mod
 from servo_cli.replay.choose_k import KChoice, choose_k
 from servo_cli.replay.output import ONLINE_KEY
+from servo_cli.replay.timing import regular_or_intervals
 
 DEFAULT_FORGETTING = 0.9999
 FRICTIONS = ("coulomb", "asymmetric")
@@ -69,6 +71,7 @@ class OnlineIdentification:
         self.fields = trace_fields(friction)
         self._id = None
         self._last_t: int | None = None
+        self._recent = np.full(2, math.nan)  # the last two intervals fed (set by choose); its rows lag two samples
         self._held: np.ndarray | None = None  # the last trace row (parameters, stderr, excited)
         self.dt: float | None = None
         self.k_choice: KChoice | None = None
@@ -89,6 +92,7 @@ class OnlineIdentification:
         each, as :func:`.choose_k.head_segments` cuts them) by identify's rules, and the
         identifier at the replay's ``dt``."""
         self.dt = float(dt)
+        self._recent = np.full(2, self.dt)
         self.k_choice = choose_k(segments, dt, duration, self.k_option, resolution, units.position)
         if not (math.isfinite(self.k_choice.k) and self.k_choice.k >= dt):
             raise ServoCliError(f"invalid --k {self.k_choice.k!r}: must be finite and >= the sample time {dt:g} s")
@@ -135,8 +139,13 @@ class OnlineIdentification:
                 if b <= a:
                     continue
                 hs[0] = self.dt  # the seeding sample's interval is not used
-            regular = bool(np.all(np.abs(hs / self.dt - 1) <= 1e-3))
-            out = self._id.run(x[a:b], u[a:b], None if regular else hs, traces=True)["traces"]
+            if i > 0:
+                self._recent = np.full(2, self.dt)  # the restart seeds the delay line at dt
+            iv = regular_or_intervals(hs, self.dt)
+            if iv is None and bool(np.any(self._recent != self.dt)):
+                iv = np.full(len(hs), self.dt)  # an irregular interval still in the delay line (two back)
+            out = self._id.run(x[a:b], u[a:b], iv, traces=True)["traces"]
+            self._recent = np.concatenate([self._recent, np.full(len(hs), self.dt) if iv is None else iv])[-2:]
             est[a:b], se[a:b], exc[a:b] = out["parameters"], out["stderr"], out["excited"]
             fed[a:b] = True
         self._hold(est, se, exc, fed)

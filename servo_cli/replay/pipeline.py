@@ -14,10 +14,10 @@ quantisation out of the estimate far better than (5) on a differenced velocity (
 
 Timing (:mod:`.timing`): time is log_time relative to the first sample; the sample time ``dt``
 is the log's ``sample_time`` metadata, else the median of the first 1000 intervals (however the
-log is chunked). Per block of samples, the path: when every interval is within 0.1 % of dt the
-estimators take the fixed-dt fast path; otherwise each sample's own interval (the per-interval
-exact step of the C++ classes, the velocity differenced over that interval; intervals above
-an estimator's limit split into equal sub-steps). The result says which path ran
+log is chunked). Per sample: an interval within 0.1 % of dt is stepped as dt (the fixed-dt
+coefficients), any other with its own length (the per-interval exact step of the C++ classes,
+the velocity differenced over that interval; intervals above an estimator's limit split into
+equal sub-steps), whatever the block it falls in. The result counts the samples of each kind
 (``timing``). A gap (an interval over 1.5 dt) is reported with the number of samples missing,
 and the estimators restart after it (their state cannot be carried across missing data).
 Intervals off dt by more than 10 % are counted and reported. Bad samples (non-finite or
@@ -59,6 +59,7 @@ from servo_cli.replay.smooth import METHOD as SMOOTH_METHOD, SmoothSpill, check_
 from servo_cli.replay.signals import (SignalRef, meta_float, paths_by_topic, resolve_parameters, resolve_scales,
                                       resolve_signals)
 from servo_cli.replay.timing import (GAP_THRESHOLD, JITTER_TOLERANCE, REGULAR_TOLERANCE, DtProbe, check_limits,
+                                     count_intervals, regular,
                                      interval_limit, probe_dt)
 
 __all__ = ["ESTIMATORS", "UIO_FORMS", "GAP_THRESHOLD", "JITTER_TOLERANCE", "ReplayOptions", "ReplayParameters",
@@ -145,8 +146,11 @@ class ReplayResult:
     truth: str | None = None
     estimate_stats: dict[str, dict[str, float]] | None = None
     signals: dict[str, np.ndarray] | None = None
-    #: Which path ran: {"path": "fixed-dt" | "per-interval" | "mixed", "fixed_dt_samples",
-    #: "per_interval_samples", "dt_source", "probe_intervals"}.
+    #: How the samples were stepped: {"path": "fixed-dt" | "per-interval" | "mixed",
+    #: "fixed_dt_samples" (after an interval within 0.1 % of dt: stepped as dt),
+    #: "per_interval_samples" (after any other interval but a gap: stepped with its own length),
+    #: "dt_source", "probe_intervals"}; counted per sample (the first sample and those after a
+    #: gap have no interval to step), so whatever the blocks.
     timing: dict = field(default_factory=dict)
     #: Parameters the replay assumed (defaults), e.g. {"p": 1000.0, "sigma": 42.0}.
     assumed: dict[str, float] = field(default_factory=dict)
@@ -856,9 +860,11 @@ class _Run:
       and reported (the output's time stays increasing);
     - a gap (an interval over 1.5 dt) restarts the estimators too (reported as a gap).
 
-    Timing path (:mod:`.timing`), per block: every interval within REGULAR_TOLERANCE of dt
-    (restarts aside) -> the fixed-dt path; else the per-interval path (each sample's own
-    interval); ``per_interval`` forces the latter for the whole log.
+    Timing (:mod:`.timing`), per sample: an interval within REGULAR_TOLERANCE of dt is stepped
+    as dt, any other with its own length; a block of regular intervals only (restarts aside)
+    runs the fixed-dt path, any other the per-interval path with its regular intervals set to
+    dt. ``per_interval`` (dt beyond a limit within LIMIT_SLACK) steps every interval with its own
+    length, for the whole log.
     """
 
     def __init__(self, options: ReplayOptions, chain: EstimatorChain, dt: float, scale: float, gain: float,
@@ -955,7 +961,6 @@ class _Run:
         d[1:] = steps
         cuts, intervals = self._timing(t, d, good)
         marks = self._smooth_marks(len(t), cuts, good)
-        self.path_samples["fixed-dt" if intervals is None else "per-interval"] += len(t)
         if good is None and not self.in_bad and not len(cuts):
             outputs = self.chain.run(x, u, intervals)  # the common case: one clean run
         else:
@@ -1018,9 +1023,14 @@ class _Run:
         interval are both within REGULAR_TOLERANCE of dt (the ratio is monotonic in d), so
         is every one: no gap, nothing irregular, the fixed-dt path."""
         lo, hi = int(d.min()) / self.dt_ns, int(d.max()) / self.dt_ns
+        first = self.last_t is None  # the log's first sample: no interval
         if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE and not self.per_interval:
+            self.path_samples["fixed-dt"] += len(d) - first
             return np.empty(0, np.int64), None
         ratio = d / self.dt_ns
+        fixed, varying = count_intervals(ratio, first, self.per_interval)
+        self.path_samples["fixed-dt"] += fixed
+        self.path_samples["per-interval"] += varying
         self.irregular += int(np.count_nonzero((np.abs(ratio - 1) > JITTER_TOLERANCE) & (ratio <= GAP_THRESHOLD)))
         cuts = np.flatnonzero(ratio > GAP_THRESHOLD)
         self.gaps += [Gap((int(t[c]) - self.t0) * 1e-9, int(round(ratio[c])) - 1) for c in cuts]
@@ -1028,18 +1038,24 @@ class _Run:
 
     def _intervals(self, d, ratio, good, cuts) -> np.ndarray | None:
         """None (the fixed-dt path) when every interval that steps an estimator is regular;
-        else each sample's interval [s], dt at restarts (the first sample, after a gap or a
-        bad span: the estimator starts at rest there, so that interval carries no motion)."""
+        else each sample's interval [s], dt where it is regular (within REGULAR_TOLERANCE: the
+        sample is stepped as on the fixed-dt path, whatever else its block holds) and at restarts
+        (the first sample, after a gap or a bad span: the estimator starts at rest there, so that
+        interval carries no motion)."""
         restart = np.zeros(len(d), bool)
         restart[cuts] = True
         if good is not None:  # None: every sample usable
             restart[1:] |= ~good[:-1]
         if self.in_bad or self.last_t is None:
             restart[0] = True
-        if not self.per_interval and bool(np.all((np.abs(ratio - 1) <= REGULAR_TOLERANCE) | restart)):
-            return None
         out = d * 1e-9
-        out[restart] = self.dt
+        if self.per_interval:  # dt beyond a limit (within LIMIT_SLACK): every interval its own length
+            out[restart] = self.dt
+            return out
+        snap = regular(ratio) | restart
+        if bool(np.all(snap)):
+            return None
+        out[snap] = self.dt  # regular: stepped as dt, as on the fixed-dt path (bit for bit)
         return out
 
     def _segments(self, x, u, good, cuts, outputs, intervals=None) -> None:

@@ -4,11 +4,14 @@ gaps, and the timing limits of the estimators (with errors that print the measur
 - **Sample time** ``dt``: the log's ``sample_time`` metadata, else the median of the first
   :data:`PROBE_INTERVALS` positive intervals of the position topic, gathered over as many
   blocks as it takes (a log with one message per chunk is probed like any other).
-- **Which path runs** (decided per block of samples, so a log can mix both): when every
-  interval of the block (apart from restarts) is within :data:`REGULAR_TOLERANCE` (0.1 %) of
-  ``dt``, the estimators take the fixed-dt fast path (``step(sample)``, the coefficients of
-  ``dt``); otherwise each sample's own interval is used (``step(sample, dt_n)``, the exact
-  discretisation over that interval, and the velocity differenced over it). An interval above
+- **How each sample is stepped** (decided sample by sample, from its own interval alone): an
+  interval within :data:`REGULAR_TOLERANCE` (0.1 %) of ``dt`` is stepped as ``dt`` (the
+  coefficients of ``dt``, the velocity differenced over ``dt``); any other with its own length
+  (``step(sample, dt_n)``, the exact discretisation over that interval, and the velocity
+  differenced over it). A block whose intervals are all regular (restarts aside) runs the
+  fixed-dt fast path (``step(sample)``); any other block the per-interval path, with its regular
+  intervals set to ``dt`` exactly, which the kernels step bit for bit as the fixed-dt path
+  (tests/test_timing_rule.py). So the estimates do not depend on how the log is cut into blocks. An interval above
   an estimator's limit (``k`` for the UIO/SMO, ``1/p``, ``1/L``) is stepped as equal
   sub-intervals, the voltage held and the position/velocity linear across them (for the linear
   estimators identical to one exact step over the whole interval).
@@ -127,9 +130,34 @@ def split_long_intervals(x, v, u, d, x0: float, v0: float, limit: float):
 
 
 def regular_or_intervals(d: np.ndarray, dt: float) -> np.ndarray | None:
-    """The timing rule of the replay for the intervals ``d`` [s]: None when every one is within
-    ``REGULAR_TOLERANCE`` of ``dt`` (the fixed-dt coefficients serve), else ``d``."""
+    """The timing rule of the replay for the intervals ``d`` [s], sample by sample: None when
+    every one is within ``REGULAR_TOLERANCE`` of ``dt`` (the fixed-dt path), else a copy of ``d``
+    with each interval within it replaced by ``dt`` exactly (the per-interval path, which then
+    steps those samples bit for bit as the fixed-dt path does). How a sample is stepped depends
+    on its own interval only, never on the other samples of its block."""
     if not len(d):
         return None
+    d = np.asarray(d, np.float64)
     lo, hi = float(np.min(d)) / dt, float(np.max(d)) / dt
-    return None if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE else np.ascontiguousarray(d)
+    if abs(lo - 1) <= REGULAR_TOLERANCE and abs(hi - 1) <= REGULAR_TOLERANCE:
+        return None
+    return np.where(regular(d / dt), dt, d)
+
+
+def count_intervals(ratio: np.ndarray, skip_first: bool, forced: bool = False) -> tuple[int, int]:
+    """(regular, irregular): how many of the intervals (``ratio`` = interval / dt) are stepped as
+    dt and how many with their own length; a gap (over ``GAP_THRESHOLD``) is neither (it is a
+    restart, reported as a gap), nor is the first one when ``skip_first`` (the log's or a
+    segment's first sample: no interval). ``forced``: every interval its own length (the
+    per-interval path throughout)."""
+    r = np.asarray(ratio, np.float64)[1:] if skip_first else np.asarray(ratio, np.float64)
+    stepped = r <= GAP_THRESHOLD
+    if forced:
+        return 0, int(np.count_nonzero(stepped))
+    reg = int(np.count_nonzero(regular(r) & stepped))
+    return reg, int(np.count_nonzero(stepped)) - reg
+
+
+def regular(ratio: np.ndarray) -> np.ndarray:
+    """Which intervals are regular, from their ratio to dt: within ``REGULAR_TOLERANCE`` of 1."""
+    return np.abs(ratio - 1) <= REGULAR_TOLERANCE

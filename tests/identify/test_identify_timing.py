@@ -102,7 +102,7 @@ def test_intervals_are_checked():
 
 def test_signal_filters_take_the_replays_rule():
     """Regular within 0.1 %: the fixed-dt path (bit for bit the same rows as with no jitter at
-    all); beyond: per interval."""
+    all); beyond: per interval, counted per sample."""
     n = 3000
     t = np.arange(n) * DT
     x = 0.01 * np.sin(2 * np.pi * 2 * t)
@@ -115,10 +115,15 @@ def test_signal_filters_take_the_replays_rule():
     f0, r0 = rows(t)
     tiny = t + DT * 4e-4 * np.sin(np.arange(n))  # intervals within 0.1 % of dt
     f1, r1 = rows(tiny)
-    assert f0.path_samples == {"fixed-dt": n, "per-interval": 0} and f1.path_samples["per-interval"] == 0
+    # counted per interval: the first sample has none
+    assert f0.path_samples == {"fixed-dt": n - 1, "per-interval": 0} and f1.path_samples["per-interval"] == 0
     np.testing.assert_array_equal(r0.acc, r1.acc)
-    f2, _ = rows(t + DT * 2e-3 * np.sin(np.arange(n)))
-    assert f2.path_samples == {"fixed-dt": 0, "per-interval": n}
+    jittered = t + DT * 2e-3 * np.sin(np.arange(n))
+    f2, _ = rows(jittered)
+    d = np.diff(jittered)
+    off = int(np.count_nonzero(np.abs(d / DT - 1) > 1e-3))  # the first sample's interval counts as dt
+    assert 0 < off < n - 1  # some within 0.1 %, some beyond: counted sample by sample
+    assert f2.path_samples == {"fixed-dt": n - 1 - off, "per-interval": off}
 
 
 def _rel(a, b):
@@ -136,7 +141,8 @@ def test_jittered_logs_identify_b_within_one_percent(tmp_path, jitter):
     for seed in (1, 2):
         ea.write(path, ea.simulate(axis, dt=1e-3, duration=6.0, jitter=jitter, seed=seed))
         r = identify(path, IdentifyOptions())
-        assert r.timing["path"] == "per-interval"
+        assert r.timing["path"] in ("per-interval", "mixed")  # mixed: the odd interval within 0.1 % of dt
+        assert r.timing["per_interval_samples"] > 0.95 * (r.timing["per_interval_samples"] + r.timing["fixed_dt_samples"])
         truth = ea.truth(axis)
         assert _rel(r.parameters["b"], truth["b"]) < 0.01
         assert _rel(r.parameters["a"], truth["a"]) < 0.01

@@ -152,6 +152,13 @@ def test_cli_replay_online_identify(exact_log):
     assert code == 0
     assert "online identification (friction coulomb, forgetting 0.9999" in out and "friction_coulomb" in out
     assert "k chosen from the log: k = " in out and "min_speed chosen from the log: --min-speed auto: " in out
+    lines = {line.split()[0]: line.split() for line in out.splitlines() if " +- " in line}
+    assert {name: words[4:] for name, words in lines.items()} == {  # each estimate with its unit
+        "b": ["kg"], "a": ["N", "s/m"], "friction_coulomb": ["N"], "offset": ["N"]}
+    code, out, _ = _invoke("replay", path, "--a", -12, "--b", 0.69, "--estimator", "uio", "--online-identify", "-q",
+                           "--units", "rotary")
+    assert code == 0 and " rad/s, " in out
+    assert [line.split()[-2:] for line in out.splitlines() if line.split()[:1] == ["b"]] == [["kg", "m^2"]]
     for args, message in ((("--online-identify", "--forgetting", 2), "--forgetting 2: must be in (0, 1]"),
                           (("--forgetting", 0.9), "--forgetting needs --online-identify")):
         code, out, err = _invoke("replay", path, "--a", -12, "--b", 0.69, *args, "-q")

@@ -130,6 +130,11 @@ class OnlineIdentifier {
 
   /// One sample on the nominal clock: `position` at this sample, `voltage` applied from this
   /// sample on (held until the next). Returns true when a row was used.
+  /// The rows lag two samples, so the position and voltage chains step the interval two back:
+  /// this step takes it as the nominal dt. After `step(x, u, dt)` with a dt other than the
+  /// nominal, the next two samples must also use `step(x, u, dt)` (with the nominal dt where it
+  /// is: that is bit for bit this step) for the delayed intervals to be exact; a drive on its
+  /// fixed clock never mixes the two.
   bool step(Scalar position, Scalar voltage) noexcept {
     if (!begin(position, voltage)) return false;
     const Scalar v_previous = velocity_.derivative();
@@ -194,6 +199,9 @@ class OnlineIdentifier {
   const Params& params() const noexcept { return params_; }
   /// The last velocity estimate s/(k_v s+1)^2 x.
   Scalar velocity() const noexcept { return velocity_.derivative(); }
+  /// The current row's low-speed weight H[|v| <= min_speed] (a row is used only while it is
+  /// <= max_low_weight); 1 at rest after seeding.
+  Scalar low_speed_weight() const noexcept { return low_.second(); }
 
  private:
   // The first sample seeds the chains at rest at its values; it is not a row.
