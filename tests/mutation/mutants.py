@@ -663,9 +663,10 @@ MUTANTS += [
       "return np.abs(ratio - 1) <= 3 * REGULAR_TOLERANCE",
       "the per-sample rule: intervals up to 0.3 % off stepped as dt", pytest=PY_ID_T),
     m("id-first-interval", P, "            d[0] = self.dt  # the segment's first sample: the chains rest there",
-      "            d[0] = 1.5 * self.dt", "a segment's first interval 1.5 dt", pytest=PY_ID_T,
-      equivalent="the chains rest at the first sample (position chain at x0, the columns' chain at g0, the voltage "
-                 "chain's input held): its interval changes only the voltage chain's first step, in the warm-up"),
+      "            d[0] = 1.5 * self.dt", "a segment's first interval 1.5 dt", pytest=PY_ID_T),
+    # (was marked equivalent: the first interval changes only rows in the warm-up, not the fit; but the rows'
+    # H u is wrong from the first sample on, and test_signal_filters_hold_the_voltage_and_ramp_the_position
+    # compares them with scipy from there: killed on 2e1c4cc)
 ]
 P = "servo_cli/identify/uncertainty.py"
 PY_UNC = ["tests/identify/test_identify_intervals.py"]
