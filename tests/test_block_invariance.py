@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -231,11 +232,10 @@ def test_the_reblocking_helper_cuts_as_asked(drive, tmp_path, monkeypatch):
 
 
 def write_axis(path, run, x, u, times=None, **writer_options):
-    """The axis log; ``times`` [ns] (None: the simulation's regular times)."""
-    if times is None:
-        times = 1_000_000_000 + np.rint(run.time * 1e9).astype(np.int64)
-    meta = {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage", "sample_time": "0.001"}
-    return write_drive(path, times, x, u, meta, **writer_options)
+    """The axis log with positions ``x`` and voltages ``u``; ``times`` [ns] (None: the
+    simulation's regular times)."""
+    exact_axis.write(path, replace(run, position=x, voltage=u), sample_time=1e-3, times_ns=times, **writer_options)
+    return path
 
 
 def identified(path, friction) -> str:

@@ -27,12 +27,12 @@ import pytest
 import servo_cli as su
 from servo_cli import _core
 from servo_cli.identify.identify import IdentifyOptions, identify
-from servo_cli.log import LogWriter, topics
 from servo_cli.replay.pipeline import ReplayOptions, ReplayParameters, replay
 from servo_cli.replay.timing import REGULAR_TOLERANCE, regular_or_intervals
 
 sys.path.insert(0, str(Path(__file__).parent / "identify"))
 import exact_axis  # noqa: E402
+from test_block_invariance import ROW, write_drive  # noqa: E402
 
 DT_NS = 100_000
 #: The last regular intervals either side of dt, and the first irregular ones [ns].
@@ -95,15 +95,9 @@ def times_from(intervals_ns) -> np.ndarray:
 
 
 def write(path, t, x, u, chunk_rows=None):
+    """A /drive log at 10 kHz (sample_time metadata), in chunks of ``chunk_rows`` messages."""
     meta = {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage", "sample_time": repr(DT_NS * 1e-9)}
-    row = 1 + 8 + 2 + 4 + 8 + 8 + 4 + topics.DRIVE_SAMPLE.dtype.itemsize
-    options = {} if chunk_rows is None else {"chunk_size": chunk_rows * row}
-    with LogWriter(path, **options) as w:
-        cid = w.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
-        w.add_metadata(topics.METADATA_NAME, meta)
-        w.write(np.asarray(t, np.int64), {cid: {"encoder_counts": np.zeros(len(t), np.int64), "position": x,
-                                                "voltage": u}})
-    return path
+    return write_drive(path, t, x, u, meta, **({} if chunk_rows is None else {"chunk_size": chunk_rows * ROW}))
 
 
 N = 3000
@@ -191,14 +185,8 @@ def test_identify_filters_the_last_regular_interval_as_dt(axis, tmp_path):
         d = base.copy()
         if value is not None:
             d[where] = value
-        t = times_from(d)
-        meta = {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage", "sample_time": "0.001"}
         path = tmp_path / f"{name}.mcap"
-        with LogWriter(path, chunk_size=200 * 64) as w:
-            cid = w.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
-            w.add_metadata(topics.METADATA_NAME, meta)
-            w.write(t, {cid: {"encoder_counts": np.zeros(n, np.int64), "position": axis.position,
-                              "voltage": axis.voltage}})
+        exact_axis.write(path, axis, sample_time=1e-3, times_ns=times_from(d), chunk_size=200 * 64)
         r = identify(path, IdentifyOptions(k=1e-2)).as_dict()
         results[name] = (json.dumps(r["parameters"]), json.dumps(r.get("stderr")), r["timing"])
     assert results["regular"][:2] == results["base"][:2]
@@ -252,12 +240,7 @@ def test_the_online_identifier_steps_two_dt_and_restarts_after_longer(axis, tmp_
         d = np.full(n, 1_000_000)
         d[2000] = d_ns
         path = tmp_path / f"oi-{d_ns}.mcap"
-        meta = {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage", "sample_time": "0.001"}
-        with LogWriter(path) as w:
-            cid = w.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
-            w.add_metadata(topics.METADATA_NAME, meta)
-            w.write(times_from(d), {cid: {"encoder_counts": np.zeros(n, np.int64), "position": axis.position,
-                                          "voltage": axis.voltage}})
+        exact_axis.write(path, axis, sample_time=1e-3, times_ns=times_from(d))
         r = replay(path, ReplayOptions(estimators=("uio",), t_min=0.0, parameters=ReplayParameters(a=-12.0, b=0.69)),
                    online=OnlineIdentification())
         restarts[d_ns] = r.online_identification["restarts"]

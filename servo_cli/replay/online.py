@@ -133,14 +133,13 @@ class OnlineIdentification:
             hs = h[a:b].copy()
             if i > 0:  # a gap before sample a, or a non-finite one (skipped): restart there
                 self._id.restart()
+                self._recent = np.full(2, self.dt)  # the restart seeds the delay line at dt
                 self.restarts += 1
                 if not (np.isfinite(x[a]) and np.isfinite(u[a])):
                     a, hs = a + 1, hs[1:]
                 if b <= a:
                     continue
                 hs[0] = self.dt  # the seeding sample's interval is not used
-            if i > 0:
-                self._recent = np.full(2, self.dt)  # the restart seeds the delay line at dt
             iv = regular_or_intervals(hs, self.dt)
             if iv is None and bool(np.any(self._recent != self.dt)):
                 iv = np.full(len(hs), self.dt)  # an irregular interval still in the delay line (two back)

@@ -103,10 +103,13 @@ def simulate(axis: Axis, *, dt: float = 1e-3, duration: float = 6.0, jitter: flo
     return Run(time=t, position=ys, voltage=us, true_position=xs)
 
 
-def write(path, run: Run, *, t0_ns: int = 1_000_000_000, sample_time: float | None = None) -> None:
-    """The run as a /drive log (position and voltage), with the metadata a drive would write."""
-    times = t0_ns + np.rint(run.time * 1e9).astype(np.int64)
-    with LogWriter(str(path)) as log:
+def write(path, run: Run, *, t0_ns: int = 1_000_000_000, sample_time: float | None = None,
+          times_ns: np.ndarray | None = None, **writer_options) -> None:
+    """The run as a /drive log (position and voltage), with the metadata a drive would write.
+    ``times_ns``: the log times to stamp the samples with (default: the run's own, from
+    ``t0_ns``); ``writer_options``: passed to LogWriter (e.g. ``chunk_size``)."""
+    times = t0_ns + np.rint(run.time * 1e9).astype(np.int64) if times_ns is None else np.asarray(times_ns, np.int64)
+    with LogWriter(str(path), **writer_options) as log:
         drive = log.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
         meta = {"position_topic": f"{topics.DRIVE_TOPIC}:position", "voltage_topic": f"{topics.DRIVE_TOPIC}:voltage"}
         if sample_time is not None:

@@ -72,14 +72,7 @@ def _identify_with_interval(tmp_path, axis, interval_ns: int) -> dict:
     d[2000] = interval_ns
     times = 1_000_000_000 + np.concatenate([[0], np.cumsum(d[1:])])
     path = tmp_path / f"gap-{interval_ns}.mcap"
-    from servo_cli.log import LogWriter, topics
-
-    with LogWriter(path) as w:
-        cid = w.add_channel(topics.DRIVE_TOPIC, topics.DRIVE_SAMPLE)
-        w.add_metadata(topics.METADATA_NAME, {"position_topic": "/drive:position", "voltage_topic": "/drive:voltage",
-                                              "sample_time": "0.001"})
-        w.write(times, {cid: {"encoder_counts": np.zeros(len(times), np.int64), "position": axis.position,
-                              "voltage": axis.voltage}})
+    exact_axis.write(path, axis, sample_time=1e-3, times_ns=times)
     return identify(path, IdentifyOptions(k=1e-2)).as_dict()
 
 
